@@ -1,0 +1,7 @@
+#include "estimator/version.h"
+
+namespace spinaxis {
+
+std::string Version() { return SPINAXIS_VERSION; }
+
+}  // namespace spinaxis

@@ -1,0 +1,12 @@
+# problems: factor graphs (parameter blocks, residual functors, priors, manifolds).
+file(GLOB SPINAXIS_PROBLEMS_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
+if(SPINAXIS_PROBLEMS_SOURCES)
+  add_library(spinaxis_problems ${SPINAXIS_PROBLEMS_SOURCES})
+else()
+  add_library(spinaxis_problems INTERFACE)
+endif()
+if(SPINAXIS_PROBLEMS_SOURCES)
+  target_link_libraries(spinaxis_problems PUBLIC spinaxis_models Ceres::ceres)
+else()
+  target_link_libraries(spinaxis_problems INTERFACE spinaxis_models Ceres::ceres)
+endif()
