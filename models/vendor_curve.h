@@ -1,0 +1,116 @@
+// \brief Vendor calibration curve of a magnetometer axis: field [mG] <-> output [V], monotone PCHIP.
+//
+// The RAM-5C vendor table (report Figure 19: 25 rows, -600 .. +600 mG -> 0.02 .. 4.80 V) is close to
+// but not exactly E = 2.40 + 0.004 H (section 2.3). Between the nodes the curve is the monotone
+// piecewise-cubic Hermite interpolant of Fritsch and Carlson with the Fritsch-Butland weighted
+// harmonic-mean node slopes and the shape-preserving three-point end slopes (the algorithm of
+// MATLAB's / SciPy's pchip). It reproduces the table at the nodes, is C1 and strictly increasing for a
+// strictly increasing table, and has no overshoot.
+//
+// Directions:
+//   VoltsFromField  evaluates the cubic; templated so that the estimator can fit raw volts with
+//                   ceres::Jet (the segment is chosen from the scalar part, the cubic is evaluated in T).
+//   FieldFromVolts  inverts THE SAME cubic (safeguarded Newton inside the bracketing segment), so the
+//                   two are exact inverses of each other (to ~1e-12 mG / V), not two separate fits.
+// Out of range:
+//   VoltsFromField  saturates: a field beyond the table's ends gives the end voltage (the sensor
+//                   clips) with zero slope, and sets *saturated = true.
+//   FieldFromVolts  never extrapolates: a voltage outside [volts(first row), volts(last row)] returns
+//                   the end field and sets *out_of_range = true. NaN in gives NaN out, flagged.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <type_traits>
+#include <vector>
+
+namespace spinaxis {
+
+namespace vendor_curve_detail {
+/// Scalar part of a double or of a (possibly nested) ceres::Jet, without including Ceres:
+/// a Jet's value is its public member `a`.
+template <typename T>
+double ScalarPart(const T& x) {
+  if constexpr (std::is_arithmetic_v<T>) {
+    return static_cast<double>(x);
+  } else {
+    return ScalarPart(x.a);
+  }
+}
+}  // namespace vendor_curve_detail
+
+/// One axis's monotone calibration table field [mG] -> output [V] and its PCHIP interpolant.
+class VendorCurve {
+ public:
+  /// Table rows (field_mG[i], volts_V[i]). Throws InputError unless there are >= 2 rows of equal
+  /// length, all finite, with strictly increasing field and strictly increasing volts.
+  VendorCurve(std::vector<double> field_mG, std::vector<double> volts_V);
+
+  /// The RAM-5C vendor calibration of report Figure 19 (25 rows, -600 .. +600 mG, 0.02 .. 4.80 V).
+  static VendorCurve Figure19();
+
+  /// The ideal linear curve E = bias_v + gain_v_per_mG * H on [-range_mG, +range_mG] (two rows),
+  /// e.g. Linear(2.40, 0.004, 600) for the nominal RAM-5C. Throws InputError unless
+  /// gain_v_per_mG > 0 and range_mG > 0 (all finite).
+  static VendorCurve Linear(double bias_v, double gain_v_per_mG, double range_mG);
+
+  /// Output [V] for a field component [mG]. Saturates outside [MinFieldMg(), MaxFieldMg()]: returns
+  /// the end voltage (constant, zero derivative) and sets *saturated (if given) to true; otherwise
+  /// sets it to false. T is double or ceres::Jet.
+  template <typename T>
+  T VoltsFromField(const T& field_mG, bool* saturated = nullptr) const;
+
+  /// Slope dV/dH [V/mG] of the curve at a field [mG] (0 outside the table: saturated).
+  double SlopeVoltsPerMg(double field_mG) const;
+
+  /// Field [mG] for an output [V]: the exact inverse of VoltsFromField inside the table. Outside
+  /// [MinVolts(), MaxVolts()] returns the end field and sets *out_of_range (if given) to true; a NaN
+  /// input returns NaN with *out_of_range = true.
+  double FieldFromVolts(double volts_V, bool* out_of_range = nullptr) const;
+
+  double MinFieldMg() const { return field_mG_.front(); }  ///< first row's field [mG]
+  double MaxFieldMg() const { return field_mG_.back(); }   ///< last row's field [mG]
+  double MinVolts() const { return volts_V_.front(); }     ///< first row's output [V]
+  double MaxVolts() const { return volts_V_.back(); }      ///< last row's output [V]
+  const std::vector<double>& FieldNodesMg() const { return field_mG_; }   ///< table fields [mG]
+  const std::vector<double>& VoltsNodes() const { return volts_V_; }      ///< table outputs [V]
+  const std::vector<double>& NodeSlopesVPerMg() const { return slope_V_per_mG_; }  ///< PCHIP [V/mG]
+
+ private:
+  /// Index k of the segment [field_k, field_k+1] holding an in-range field.
+  std::size_t SegmentOfField(double field_mG) const;
+
+  std::vector<double> field_mG_;        ///< nodes [mG], strictly increasing
+  std::vector<double> volts_V_;         ///< values [V], strictly increasing
+  std::vector<double> slope_V_per_mG_;  ///< PCHIP node slopes [V/mG]
+};
+
+// ---- Template implementation. ----
+
+template <typename T>
+T VendorCurve::VoltsFromField(const T& field_mG, bool* saturated) const {
+  const double h = vendor_curve_detail::ScalarPart(field_mG);
+  if (std::isnan(h)) {
+    if (saturated) *saturated = false;
+    return field_mG;  // NaN propagates
+  }
+  if (h < field_mG_.front() || h > field_mG_.back()) {
+    if (saturated) *saturated = true;
+    return T(h < field_mG_.front() ? volts_V_.front() : volts_V_.back());
+  }
+  if (saturated) *saturated = false;
+  const std::size_t k = SegmentOfField(h);
+  const double x0 = field_mG_[k], dx = field_mG_[k + 1] - x0;
+  const T s = (field_mG - x0) / dx;  // [0, 1] inside the segment
+  const T s2 = s * s, s3 = s2 * s;
+  // Cubic Hermite basis.
+  const T h00 = T(2.0) * s3 - T(3.0) * s2 + T(1.0);
+  const T h10 = s3 - T(2.0) * s2 + s;
+  const T h01 = T(-2.0) * s3 + T(3.0) * s2;
+  const T h11 = s3 - s2;
+  return h00 * volts_V_[k] + h10 * (dx * slope_V_per_mG_[k]) + h01 * volts_V_[k + 1] +
+         h11 * (dx * slope_V_per_mG_[k + 1]);
+}
+
+}  // namespace spinaxis

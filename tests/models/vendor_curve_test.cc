@@ -1,0 +1,168 @@
+// \brief Tests of the vendor calibration curve (models/vendor_curve.h): Figure 19 nodes, PCHIP
+// monotonicity, exact inverse, Jet derivative, saturation flags and table validation.
+#include "models/vendor_curve.h"
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <ceres/jet.h>
+#include <gtest/gtest.h>
+
+#include "models/errors.h"
+
+namespace spinaxis {
+namespace {
+
+// Report Figure 19 as printed (decreasing field), typed in again independently of the library.
+const double kFigure19[25][2] = {
+    {600, 4.80},  {550, 4.62},  {500, 4.43},  {450, 4.23},  {400, 4.02},  {350, 3.81}, {300, 3.61},
+    {250, 3.40},  {200, 3.20},  {150, 3.00},  {100, 2.80},  {50, 2.60},   {0, 2.40},   {-50, 2.21},
+    {-100, 2.01}, {-150, 1.81}, {-200, 1.61}, {-250, 1.41}, {-300, 1.21}, {-350, 1.00}, {-400, 0.79},
+    {-450, 0.58}, {-500, 0.38}, {-550, 0.19}, {-600, 0.02}};
+
+TEST(VendorCurve, Figure19ReproducesEveryTableRow) {
+  const VendorCurve curve = VendorCurve::Figure19();
+  ASSERT_EQ(curve.FieldNodesMg().size(), 25u);
+  EXPECT_EQ(curve.MinFieldMg(), -600.0);
+  EXPECT_EQ(curve.MaxFieldMg(), 600.0);
+  for (const auto& row : kFigure19) {
+    bool saturated = true;
+    EXPECT_NEAR(curve.VoltsFromField(row[0], &saturated), row[1], 1e-12) << row[0] << " mG";
+    EXPECT_FALSE(saturated) << row[0] << " mG";
+    bool out = true;
+    EXPECT_NEAR(curve.FieldFromVolts(row[1], &out), row[0], 1e-9) << row[1] << " V";
+    EXPECT_FALSE(out);
+  }
+}
+
+TEST(VendorCurve, Figure19IsCloseToButNotExactlyTheNominalLine) {
+  const VendorCurve curve = VendorCurve::Figure19();
+  double max_dev_V = 0.0;
+  for (double h = -600.0; h <= 600.0; h += 0.5) {
+    max_dev_V = std::max(max_dev_V, std::abs(curve.VoltsFromField(h) - (2.40 + 0.004 * h)));
+  }
+  // The table itself deviates by 0.03 V at +450 and +500 mG (4.23 V, 4.43 V); the cubic between
+  // them by a little more, never by as much as one node spacing's worth of curvature.
+  EXPECT_GT(max_dev_V, 0.03 - 1e-12);
+  EXPECT_LT(max_dev_V, 0.035);
+}
+
+TEST(VendorCurve, InteriorSlopeIsTheWeightedHarmonicMean) {
+  // Equal spacing: the Fritsch-Butland slope at 0 mG is the harmonic mean of the two secants.
+  const VendorCurve curve = VendorCurve::Figure19();
+  const double left = (2.40 - 2.21) / 50.0, right = (2.60 - 2.40) / 50.0;
+  EXPECT_NEAR(curve.NodeSlopesVPerMg()[12], 2.0 / (1.0 / left + 1.0 / right), 1e-15);
+  EXPECT_NEAR(curve.SlopeVoltsPerMg(0.0), 2.0 / (1.0 / left + 1.0 / right), 1e-15);
+}
+
+TEST(VendorCurve, MonotoneWithoutOvershootEvenForAnAlmostFlatSegment) {
+  const std::vector<VendorCurve> curves = {
+      VendorCurve::Figure19(),
+      VendorCurve({0.0, 1.0, 2.0, 3.0, 10.0}, {0.0, 1.0, 1.001, 3.0, 3.1}),
+  };
+  for (const VendorCurve& curve : curves) {
+    const auto& x = curve.FieldNodesMg();
+    const auto& y = curve.VoltsNodes();
+    for (std::size_t k = 0; k + 1 < x.size(); ++k) {
+      double previous = -std::numeric_limits<double>::infinity();
+      for (int i = 0; i <= 400; ++i) {
+        const double h = x[k] + (x[k + 1] - x[k]) * i / 400.0;
+        const double v = curve.VoltsFromField(h);
+        EXPECT_GE(v, y[k] - 1e-15);
+        EXPECT_LE(v, y[k + 1] + 1e-15);
+        if (i > 0) {
+          EXPECT_GT(v, previous) << "segment " << k << " at " << h;
+        }
+        EXPECT_GE(curve.SlopeVoltsPerMg(h), 0.0);
+        previous = v;
+      }
+    }
+  }
+}
+
+TEST(VendorCurve, ForwardAndInverseAreExactInverses) {
+  const VendorCurve curve = VendorCurve::Figure19();
+  double worst_field = 0.0, worst_volts = 0.0;
+  for (double h = -600.0; h <= 600.0; h += 0.37) {
+    bool out = true;
+    const double back = curve.FieldFromVolts(curve.VoltsFromField(h), &out);
+    EXPECT_FALSE(out);
+    worst_field = std::max(worst_field, std::abs(back - h));
+  }
+  for (double v = 0.02; v <= 4.80; v += 0.0011) {
+    bool saturated = true;
+    const double back = curve.VoltsFromField(curve.FieldFromVolts(v), &saturated);
+    EXPECT_FALSE(saturated);
+    worst_volts = std::max(worst_volts, std::abs(back - v));
+  }
+  EXPECT_LT(worst_field, 1e-9);
+  EXPECT_LT(worst_volts, 1e-9);
+}
+
+TEST(VendorCurve, JetDerivativeEqualsFiniteDifference) {
+  using Jet = ceres::Jet<double, 1>;
+  const VendorCurve curve = VendorCurve::Figure19();
+  for (double h : {-599.0, -431.7, -50.0, -12.3, 0.0, 0.4, 77.7, 349.9, 512.0, 599.5}) {
+    const Jet out = curve.VoltsFromField(Jet(h, 0));
+    EXPECT_NEAR(out.a, curve.VoltsFromField(h), 1e-15);
+    const double step = 1e-4;
+    const double fd =
+        (curve.VoltsFromField(h + step) - curve.VoltsFromField(h - step)) / (2.0 * step);
+    EXPECT_NEAR(out.v[0], fd, 1e-9) << h << " mG";
+    EXPECT_NEAR(out.v[0], curve.SlopeVoltsPerMg(h), 1e-14) << h << " mG";
+    EXPECT_GT(out.v[0], 0.003);
+    EXPECT_LT(out.v[0], 0.0045);
+  }
+}
+
+TEST(VendorCurve, SaturationIsClippedAndFlaggedInBothDirections) {
+  using Jet = ceres::Jet<double, 1>;
+  const VendorCurve curve = VendorCurve::Figure19();
+  bool flag = false;
+  EXPECT_EQ(curve.VoltsFromField(650.0, &flag), 4.80);
+  EXPECT_TRUE(flag);
+  EXPECT_EQ(curve.VoltsFromField(-1000.0, &flag), 0.02);
+  EXPECT_TRUE(flag);
+  EXPECT_NEAR(curve.VoltsFromField(600.0, &flag), 4.80, 1e-15);
+  EXPECT_FALSE(flag);
+  const Jet clipped = curve.VoltsFromField(Jet(700.0, 0), &flag);
+  EXPECT_TRUE(flag);
+  EXPECT_EQ(clipped.a, 4.80);
+  EXPECT_EQ(clipped.v[0], 0.0);
+
+  EXPECT_EQ(curve.FieldFromVolts(4.95, &flag), 600.0);
+  EXPECT_TRUE(flag);
+  EXPECT_EQ(curve.FieldFromVolts(0.0, &flag), -600.0);
+  EXPECT_TRUE(flag);
+  EXPECT_TRUE(std::isnan(curve.FieldFromVolts(std::nan(""), &flag)));
+  EXPECT_TRUE(flag);
+  EXPECT_NEAR(curve.FieldFromVolts(2.40, &flag), 0.0, 1e-12);
+  EXPECT_FALSE(flag);
+}
+
+TEST(VendorCurve, LinearCurveIsExactlyLinear) {
+  const VendorCurve line = VendorCurve::Linear(2.40, 0.004, 600.0);
+  EXPECT_NEAR(line.VoltsFromField(123.0), 2.40 + 0.004 * 123.0, 1e-13);
+  EXPECT_NEAR(line.VoltsFromField(-599.0), 2.40 - 0.004 * 599.0, 1e-13);
+  EXPECT_NEAR(line.FieldFromVolts(3.0), 150.0, 1e-10);
+  EXPECT_NEAR(line.SlopeVoltsPerMg(-10.0), 0.004, 1e-15);
+  EXPECT_NEAR(line.MinVolts(), 0.0, 1e-15);
+  EXPECT_NEAR(line.MaxVolts(), 4.80, 1e-15);
+}
+
+TEST(VendorCurve, InvalidTablesThrowInputError) {
+  EXPECT_THROW(VendorCurve({0.0}, {2.4}), InputError);
+  EXPECT_THROW(VendorCurve({0.0, 1.0}, {2.4}), InputError);
+  EXPECT_THROW(VendorCurve({0.0, 0.0, 1.0}, {1.0, 2.0, 3.0}), InputError);   // repeated field
+  EXPECT_THROW(VendorCurve({2.0, 1.0, 3.0}, {1.0, 2.0, 3.0}), InputError);   // decreasing field
+  EXPECT_THROW(VendorCurve({0.0, 1.0, 2.0}, {1.0, 1.0, 3.0}), InputError);   // flat volts
+  EXPECT_THROW(VendorCurve({0.0, 1.0, 2.0}, {3.0, 2.0, 1.0}), InputError);   // decreasing volts
+  EXPECT_THROW(VendorCurve({0.0, std::nan(""), 2.0}, {1.0, 2.0, 3.0}), InputError);
+  EXPECT_THROW(VendorCurve::Linear(2.4, -0.004, 600.0), InputError);
+  EXPECT_THROW(VendorCurve::Linear(2.4, 0.004, 0.0), InputError);
+  EXPECT_NO_THROW(VendorCurve({0.0, 1.0}, {1.0, 2.0}));
+}
+
+}  // namespace
+}  // namespace spinaxis

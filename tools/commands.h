@@ -1,0 +1,19 @@
+// \brief Subcommands of the spinaxis command (each file in tools/ registers one group).
+#pragma once
+
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace spinaxis::cli {
+
+/// A subcommand's action: runs after parsing, returns the process exit code (0 or 1); may throw
+/// InputError / ComputationError, which main() prints and turns into exit code 1.
+using Action = std::function<int()>;
+
+/// Register `spinaxis env field|moon|report`; the chosen action is stored in *action.
+void AddEnvCommands(CLI::App& app, Action* action);
+/// Register `spinaxis check <bundle-dir>`.
+void AddCheckCommand(CLI::App& app, Action* action);
+
+}  // namespace spinaxis::cli

@@ -1,0 +1,46 @@
+// \brief The spinaxis command: thin glue over estimator/. Only here are errors printed.
+// Exit codes: 0 success, 1 bad input or failed computation, 2 usage error.
+#include <exception>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "models/errors.h"
+#include "tools/commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"spinaxis: attitude of spinning sounding rockets from their telemetry"};
+  app.set_version_flag("--version", SPINAXIS_VERSION);
+  app.require_subcommand(1);
+  spinaxis::cli::Action action;
+  spinaxis::cli::AddEnvCommands(app, &action);
+  spinaxis::cli::AddCheckCommand(app, &action);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);  // prints the message and the usage hint
+    return 2;
+  }
+  if (!action) {
+    std::cerr << "spinaxis: no action for this subcommand (see --help)\n";
+    return 2;
+  }
+  try {
+    return action();
+  } catch (const spinaxis::InputError& e) {
+    std::cerr << "spinaxis: error: " << e.what() << "\n";
+    return 1;
+  } catch (const spinaxis::ComputationError& e) {
+    std::cerr << "spinaxis: computation failed: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "spinaxis: unexpected error: " << e.what() << "\n";
+    return 1;
+  }
+}
