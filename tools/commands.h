@@ -15,5 +15,7 @@ using Action = std::function<int()>;
 void AddEnvCommands(CLI::App& app, Action* action);
 /// Register `spinaxis check <bundle-dir>`.
 void AddCheckCommand(CLI::App& app, Action* action);
+/// Register `spinaxis simulate <experiment.yaml> --out DIR [--seed N]`.
+void AddSimulateCommand(CLI::App& app, Action* action);
 
 }  // namespace spinaxis::cli

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   spinaxis::cli::Action action;
   spinaxis::cli::AddEnvCommands(app, &action);
   spinaxis::cli::AddCheckCommand(app, &action);
+  spinaxis::cli::AddSimulateCommand(app, &action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

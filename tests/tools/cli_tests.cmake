@@ -41,3 +41,19 @@ spinaxis_cli_test(check_bad_config 1 "flight\\.yaml:[0-9]+:" check tests/data/bu
 spinaxis_cli_test(check_missing_files 1 "magnetometer\\.csv" check tests/data/bundles/missing_files)
 spinaxis_cli_test(check_no_dir 1 "no_such_bundle" check tests/data/no_such_bundle)
 spinaxis_cli_test(check_usage 2 "bundle" check)
+
+# simulate: the clean cone preset into the build tree, then a config with an unknown key.
+spinaxis_cli_test(simulate_clean_cone 0 "simulated A09\\.209-1 \\(seed 3\\)"
+                  simulate configs/sim/clean_cone.yaml --out ${CMAKE_BINARY_DIR}/cli_simulate_clean_cone --seed 3)
+set_tests_properties(tools/cli.simulate_clean_cone PROPERTIES FIXTURES_SETUP simulate_clean_cone)
+add_test(NAME tools/cli.simulate_clean_cone_bundle_exists
+         COMMAND ${CMAKE_COMMAND} -E cat ${CMAKE_BINARY_DIR}/cli_simulate_clean_cone/flight.yaml
+                 ${CMAKE_BINARY_DIR}/cli_simulate_clean_cone/magnetometer.csv
+                 ${CMAKE_BINARY_DIR}/cli_simulate_clean_cone/truth.csv
+                 ${CMAKE_BINARY_DIR}/cli_simulate_clean_cone/simulation.yaml
+                 ${CMAKE_BINARY_DIR}/cli_simulate_clean_cone/truth_parameters.json)
+set_tests_properties(tools/cli.simulate_clean_cone_bundle_exists PROPERTIES FIXTURES_REQUIRED simulate_clean_cone
+                     PASS_REGULAR_EXPRESSION "seed: 3")
+spinaxis_cli_test(simulate_bad_key 1 "bad_simulation\\.yaml:[0-9]+: .*spn_s"
+                  simulate tests/data/sim/bad_simulation.yaml --out ${CMAKE_BINARY_DIR}/cli_simulate_bad)
+spinaxis_cli_test(simulate_missing_out 2 "--out" simulate configs/sim/clean_cone.yaml)
