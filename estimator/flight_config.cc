@@ -1,6 +1,7 @@
 #include "estimator/flight_config.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -156,7 +157,7 @@ void ParseMagnetometer(const YamlNode& n, FlightConfig& c) {
   }
   if (auto mi = n.Find("motor_interference")) {
     mi->CheckKeys({"frequency_hz", "amplitude_mG"});
-    MotorInterference motor;
+    MotorInterferenceConfig motor;
     motor.frequency_hz = mi->Number("frequency_hz", NumberRule::Positive());
     const auto a = mi->Get("amplitude_mG").AsNumbers(NumberRule::NonNegative(), 3, 3);
     motor.amplitude_mG = Eigen::Vector3d(a[0], a[1], a[2]);
@@ -221,6 +222,164 @@ void ParsePhotometers(const YamlNode& n, FlightConfig& c) {
   c.photometers = p;
 }
 
+const NumberRule kGyroAngleDeg = NumberRule::Closed(-360.0, 360.0);
+const NumberRule kInitialAngleDeg = NumberRule::Closed(-36000.0, 36000.0);
+
+// Runs a model Check() and turns its InputError into a located error at `where`.
+template <typename F>
+void CheckAt(const YamlNode& where, F&& check) {
+  try {
+    check();
+  } catch (const LocatedInputError&) {
+    throw;
+  } catch (const InputError& e) {
+    where.Fail(e.what());
+  }
+}
+
+int ParseSense(const YamlNode& channel) {
+  const auto s = channel.Find("sense");
+  if (!s) return +1;
+  const std::int64_t v = s->AsInteger(NumberRule::Closed(-1, 1));
+  if (v == 0) s->Fail("expected +1 (reading increases with the angle) or -1, got 0");
+  return static_cast<int>(v);
+}
+
+void ParseMarsChannel(const YamlNode& n, MarsChannelParams* p) {
+  n.CheckKeys({"degrees_per_span", "bias_v", "sense", "span_v", "initial_angle_deg"});
+  p->rad_per_span = DegToRad(n.Number("degrees_per_span", NumberRule{0.0, 3600.0, true, false}));
+  if (auto r = n.Find("span_v")) std::tie(p->min_V, p->max_V) = r->AsInterval();
+  const YamlNode bias = n.Get("bias_v");
+  p->bias_V = bias.AsNumber();
+  if (!(p->bias_V >= p->min_V && p->bias_V < p->max_V)) {
+    bias.Fail("the bias voltage " + Num(p->bias_V) + " V must lie in the span [" + Num(p->min_V) + ", " +
+              Num(p->max_V) + ") V");
+  }
+  p->sense = ParseSense(n);
+  p->initial_angle_rad = DegToRad(n.NumberOr("initial_angle_deg", 0.0, kInitialAngleDeg));
+  CheckAt(n, [&] { p->Check(); });
+}
+
+void ParseMidasChannel(const YamlNode& n, MidasChannelParams* p) {
+  n.CheckKeys({"sense", "initial_angle_deg"});
+  p->sense = ParseSense(n);
+  p->initial_angle_rad = DegToRad(n.NumberOr("initial_angle_deg", 0.0, kInitialAngleDeg));
+  CheckAt(n, [&] { p->Check(); });
+}
+
+CalibrationTable ParseCalibrationTable(const YamlNode& n) {
+  n.CheckKeys({"angle_deg", "volts"});
+  CalibrationTable t;
+  const YamlNode angles = n.Get("angle_deg");
+  const YamlNode volts = n.Get("volts");
+  for (double a : angles.AsNumbers(kGyroAngleDeg, 2)) t.angle_rad.push_back(DegToRad(a));
+  t.volts_V = volts.AsNumbers(NumberRule::Any(), 2);
+  if (t.volts_V.size() != t.angle_rad.size()) {
+    volts.Fail("has " + std::to_string(t.volts_V.size()) + " values but angle_deg has " +
+               std::to_string(t.angle_rad.size()) + "; the table needs one voltage per angle");
+  }
+  CheckAt(n, [&] { t.Check(n.key_path()); });
+  return t;
+}
+
+// `trajectory_ok`: the trajectory section was read (its launch direction is the default).
+void ParseGyro(const YamlNode& n, FlightConfig& c, bool trajectory_ok) {
+  n.CheckKeys({"file", "platform", "sample_rate_hz", "reference", "channels", "acs_model", "tables",
+               "coarse_accuracy_deg", "fine_edge_margin_v"});
+  GyroConfig g;
+  if (auto f = n.Find("file")) g.file = ParseFileName(*f);
+  const YamlNode platform = n.Get("platform");
+  const std::string name = platform.AsString();
+  if (name == "mars") {
+    g.platform = GyroPlatform::kMars;
+    n.CheckKeys({"file", "platform", "sample_rate_hz", "reference", "channels"});
+  } else if (name == "midas") {
+    g.platform = GyroPlatform::kMidas;
+    n.CheckKeys({"file", "platform", "sample_rate_hz", "reference", "channels"});
+  } else if (name == "acs") {
+    g.platform = GyroPlatform::kAcs;
+    n.CheckKeys({"file", "platform", "sample_rate_hz", "reference", "acs_model", "tables",
+                 "coarse_accuracy_deg", "fine_edge_margin_v"});
+  } else {
+    platform.Fail("expected 'mars', 'midas' or 'acs', got '" + name + "'");
+  }
+  g.sample_rate_hz = n.Number("sample_rate_hz", NumberRule::Positive());
+
+  // References: launch direction from the ballistic trajectory unless given here.
+  const std::optional<YamlNode> ref = n.Find("reference");
+  const bool ballistic = c.trajectory.source == TrajectoryConfig::Source::kBallistic;
+  const bool have_el = ref && ref->Has("launch_elevation_deg");
+  const bool have_az = ref && ref->Has("launch_azimuth_deg");
+  if (ref) {
+    ref->CheckKeys({"launch_elevation_deg", "launch_azimuth_deg", "notch_angle_deg", "rail_angle_deg",
+                    "tdc_from_rail_deg"});
+  }
+  if ((!have_el || !have_az) && trajectory_ok && !ballistic) {
+    (ref ? *ref : n).Fail(std::string("missing ") + (have_el ? "launch_azimuth_deg" : "launch_elevation_deg") +
+                          ": with trajectory.source: file the launch direction of the gyro platform must be "
+                          "given under gyro.reference (launch_elevation_deg, launch_azimuth_deg)");
+  }
+  GyroReference& r = g.reference;
+  r.launch_el_rad = have_el ? DegToRad(ref->Number("launch_elevation_deg", NumberRule::Closed(-90.0, 90.0)))
+                            : c.trajectory.ballistic.launch_elevation_rad;
+  r.launch_az_rad = have_az ? DegToRad(ref->Number("launch_azimuth_deg", kGyroAngleDeg))
+                            : c.trajectory.ballistic.launch_azimuth_rad;
+  if (ref) {
+    r.notch_angle_rad = DegToRad(ref->NumberOr("notch_angle_deg", 180.0, kGyroAngleDeg));
+    r.rail_angle_rad = DegToRad(ref->NumberOr("rail_angle_deg", 0.0, kGyroAngleDeg));
+    r.tdc_from_rail_rad = DegToRad(ref->NumberOr("tdc_from_rail_deg", 0.0, kGyroAngleDeg));
+  }
+
+  if (g.platform == GyroPlatform::kMars) {
+    const YamlNode ch = n.Get("channels");
+    ch.CheckKeys({"roll", "pitch", "yaw"});
+    ParseMarsChannel(ch.Get("roll"), &g.mars.roll);
+    ParseMarsChannel(ch.Get("pitch"), &g.mars.pitch);
+    ParseMarsChannel(ch.Get("yaw"), &g.mars.yaw);
+  } else if (g.platform == GyroPlatform::kMidas) {
+    if (auto ch = n.Find("channels")) {
+      if (!ch->IsNull()) {
+        ch->CheckKeys({"roll", "pitch", "yaw"});
+        if (auto x = ch->Find("roll")) ParseMidasChannel(*x, &g.midas.roll);
+        if (auto x = ch->Find("pitch")) ParseMidasChannel(*x, &g.midas.pitch);
+        if (auto x = ch->Find("yaw")) ParseMidasChannel(*x, &g.midas.yaw);
+      }
+    }
+  } else {
+    const YamlNode model = n.Get("acs_model");
+    AcsModel m = AcsModel::k10370;
+    CheckAt(model, [&] {
+      try {
+        m = AcsModelFromString(model.AsString());
+      } catch (const InputError&) {
+        throw InputError("expected 10370, 10380 or 10390, got '" + model.AsString() + "'");
+      }
+    });
+    g.acs = AcsParams::Default(m);
+    if (auto t = n.Find("tables")) {
+      const bool fine = m != AcsModel::k10390;
+      if (fine) {
+        t->CheckKeys({"roll", "pitch_coarse", "pitch_fine", "yaw_coarse", "yaw_fine"});
+      } else {
+        t->CheckKeys({"roll", "pitch_coarse", "yaw_coarse"});  // 10390: no fine channels
+      }
+      if (auto x = t->Find("roll")) g.acs.roll = ParseCalibrationTable(*x);
+      if (auto x = t->Find("pitch_coarse")) g.acs.pitch_coarse = ParseCalibrationTable(*x);
+      if (auto x = t->Find("yaw_coarse")) g.acs.yaw_coarse = ParseCalibrationTable(*x);
+      if (fine) {
+        if (auto x = t->Find("pitch_fine")) g.acs.pitch_fine = ParseCalibrationTable(*x);
+        if (auto x = t->Find("yaw_fine")) g.acs.yaw_fine = ParseCalibrationTable(*x);
+      }
+      CheckAt(*t, [&] { g.acs.Check(); });  // slopes against Table 2
+    }
+    g.acs.coarse_accuracy_rad =
+        DegToRad(n.NumberOr("coarse_accuracy_deg", RadToDeg(g.acs.coarse_accuracy_rad), NumberRule{0.0, 90.0, true, false}));
+    g.acs.fine_edge_margin_V = n.NumberOr("fine_edge_margin_v", g.acs.fine_edge_margin_V, NumberRule::NonNegative());
+  }
+  CheckAt(n, [&] { g.Check(); });
+  c.gyro = g;
+}
+
 void ParseSegments(const YamlNode& n, FlightConfig& c) {
   n.CheckKeys({"window_s", "boundaries_s", "bias_windows_s"});
   SegmentsConfig& s = c.segments;
@@ -274,7 +433,11 @@ void ParseTopLevel(const YamlNode& root, FlightConfig& c, std::vector<InputIssue
   });
   section([&] { c.dut1_s = root.NumberOr("dut1_s", 0.0, kDut1S); });
   section([&] { ParseSite(root.Get("site"), c); });
-  section([&] { ParseTrajectory(root.Get("trajectory"), c); });
+  bool have_trajectory = false;
+  section([&] {
+    ParseTrajectory(root.Get("trajectory"), c);
+    have_trajectory = true;
+  });
   section([&] { ParseInstruments(root.Get("instruments"), c); });
   section([&] { ParseMagnetometer(root.Get("magnetometer"), c); });
   section([&] { ParseLunarSensor(root.Get("lunar_sensor"), c, have_epoch ? &c.launch_epoch : nullptr); });
@@ -290,12 +453,7 @@ void ParseTopLevel(const YamlNode& root, FlightConfig& c, std::vector<InputIssue
     }
   });
   section([&] {
-    if (auto g = root.Find("gyro")) {
-      g->CheckKeys({"file"});
-      GyroConfig gc;
-      if (auto f = g->Find("file")) gc.file = ParseFileName(*f);
-      c.gyro = gc;
-    }
+    if (auto g = root.Find("gyro")) ParseGyro(*g, c, have_trajectory);
   });
   section([&] { ParseSegments(root.Get("segments"), c); });
   // Cross-section rule: photometer names are CSV columns, so they must differ from each other
@@ -383,7 +541,109 @@ std::string ListYaml(const std::vector<double>& v) {
   return out;
 }
 
+std::string SignText(int sense) { return sense > 0 ? "+1" : "-1"; }
+
+std::string TableYaml(const CalibrationTable& t) {
+  std::string out = "{angle_deg: [";
+  for (size_t i = 0; i < t.angle_rad.size(); ++i) {
+    if (i > 0) out += ", ";
+    out += Deg(t.angle_rad[i]);
+  }
+  out += "], volts: " + ListYaml(t.volts_V) + "}";
+  return out;
+}
+
+bool SameTable(const CalibrationTable& a, const CalibrationTable& b) {
+  return a.angle_rad == b.angle_rad && a.volts_V == b.volts_V;
+}
+
+std::string GyroYaml(const GyroConfig& g) {
+  std::ostringstream y;
+  y << "gyro:   # gyroscopic platform (report section 1)\n";
+  y << "  file: " << Q(g.file) << "\n";
+  y << "  platform: " << GyroPlatformName(g.platform) << "\n";
+  y << "  sample_rate_hz: " << N(g.sample_rate_hz) << "   # per channel [Hz]\n";
+  const GyroReference& r = g.reference;
+  y << "  reference:   # angles about the launch axis from up, clockwise seen from behind [deg]\n";
+  y << "    launch_elevation_deg: " << Deg(r.launch_el_rad) << "\n";
+  y << "    launch_azimuth_deg: " << Deg(r.launch_az_rad) << "\n";
+  y << "    notch_angle_deg: " << Deg(r.notch_angle_rad) << "   # gyro yaw axis +Z\n";
+  y << "    rail_angle_deg: " << Deg(r.rail_angle_rad) << "   # roll origin\n";
+  y << "    tdc_from_rail_deg: " << Deg(r.tdc_from_rail_rad) << "   # probe mu = 0 from the rail\n";
+  const char* names[3] = {"roll", "pitch", "yaw"};
+  if (g.platform == GyroPlatform::kMars) {
+    const MarsChannelParams* ch[3] = {&g.mars.roll, &g.mars.pitch, &g.mars.yaw};
+    y << "  channels:   # span [V], angle per span [deg], voltage at zero angle [V]\n";
+    for (int i = 0; i < 3; ++i) {
+      y << "    " << names[i] << ": {degrees_per_span: " << Deg(ch[i]->rad_per_span) << ", bias_v: " << N(ch[i]->bias_V)
+        << ", sense: " << SignText(ch[i]->sense) << ", span_v: [" << N(ch[i]->min_V) << ", " << N(ch[i]->max_V)
+        << "], initial_angle_deg: " << Deg(ch[i]->initial_angle_rad) << "}\n";
+    }
+  } else if (g.platform == GyroPlatform::kMidas) {
+    const MidasChannelParams* ch[3] = {&g.midas.roll, &g.midas.pitch, &g.midas.yaw};
+    y << "  channels:   # 1024 counts = 360 deg\n";
+    for (int i = 0; i < 3; ++i) {
+      y << "    " << names[i] << ": {sense: " << SignText(ch[i]->sense)
+        << ", initial_angle_deg: " << Deg(ch[i]->initial_angle_rad) << "}\n";
+    }
+  } else {
+    const AcsParams& a = g.acs;
+    const AcsParams d = AcsParams::Default(a.model);
+    y << "  acs_model: " << AcsModelName(a.model) << "\n";
+    std::ostringstream t;
+    if (!SameTable(a.roll, d.roll)) t << "    roll: " << TableYaml(a.roll) << "\n";
+    if (!SameTable(a.pitch_coarse, d.pitch_coarse)) t << "    pitch_coarse: " << TableYaml(a.pitch_coarse) << "\n";
+    if (a.pitch_fine && !SameTable(*a.pitch_fine, *d.pitch_fine)) t << "    pitch_fine: " << TableYaml(*a.pitch_fine) << "\n";
+    if (!SameTable(a.yaw_coarse, d.yaw_coarse)) t << "    yaw_coarse: " << TableYaml(a.yaw_coarse) << "\n";
+    if (a.yaw_fine && !SameTable(*a.yaw_fine, *d.yaw_fine)) t << "    yaw_fine: " << TableYaml(*a.yaw_fine) << "\n";
+    if (!t.str().empty()) y << "  tables:   # calibration curves [deg] -> [V] (absent: Table 1 defaults)\n" << t.str();
+    y << "  coarse_accuracy_deg: " << Deg(a.coarse_accuracy_rad) << "\n";
+    y << "  fine_edge_margin_v: " << N(a.fine_edge_margin_V) << "   # [V]\n";
+  }
+  return y.str();
+}
+
 }  // namespace
+
+std::string GyroPlatformName(GyroPlatform platform) {
+  switch (platform) {
+    case GyroPlatform::kMars: return "mars";
+    case GyroPlatform::kMidas: return "midas";
+    case GyroPlatform::kAcs: return "acs";
+  }
+  return "mars";
+}
+
+std::vector<std::string> GyroConfig::ChannelNames() const {
+  switch (platform) {
+    case GyroPlatform::kMars: return {"roll_v", "pitch_v", "yaw_v"};
+    case GyroPlatform::kMidas: return {"roll_count", "pitch_count", "yaw_count"};
+    case GyroPlatform::kAcs:
+      if (acs.model == AcsModel::k10390) return {"roll_v", "pitch_coarse_v", "yaw_coarse_v"};
+      return {"roll_v", "pitch_coarse_v", "pitch_fine_v", "yaw_coarse_v", "yaw_fine_v"};
+  }
+  return {};
+}
+
+void GyroConfig::Check() const {
+  const auto wrap = [](const std::string& path, const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const InputError& e) {
+      throw InputError("flight config: " + path + ": " + e.what());
+    }
+  };
+  if (file.empty()) throw InputError("flight config: gyro.file: expected a non-empty file name");
+  if (!(std::isfinite(sample_rate_hz) && sample_rate_hz > 0.0)) {
+    throw InputError("flight config: gyro.sample_rate_hz: expected a number > 0, got " + Num(sample_rate_hz));
+  }
+  wrap("gyro.reference", [&] { reference.Check(); });
+  switch (platform) {
+    case GyroPlatform::kMars: wrap("gyro.channels", [&] { mars.Check(); }); break;
+    case GyroPlatform::kMidas: wrap("gyro.channels", [&] { midas.Check(); }); break;
+    case GyroPlatform::kAcs: wrap("gyro", [&] { acs.Check(); }); break;
+  }
+}
 
 const std::vector<std::string>& FlightConfigTopLevelKeys() {
   static const std::vector<std::string> keys = {
@@ -474,7 +734,7 @@ void FlightConfig::Check() const {
     if (photometers->window) CheckInterval(*photometers->window, "photometers.window_s");
   }
   if (lunar_angles) CheckFile(lunar_angles->file, "lunar_angles.file");
-  if (gyro) CheckFile(gyro->file, "gyro.file");
+  if (gyro) gyro->Check();
   CheckInterval(segments.window, "segments.window_s");
   for (size_t i = 0; i < segments.boundaries_s.size(); ++i) {
     const double t = segments.boundaries_s[i];
@@ -595,7 +855,7 @@ std::string FlightConfigToYaml(const FlightConfig& c) {
     if (c.photometers->window) y << "  window_s: " << IntervalYaml(*c.photometers->window) << "\n";
   }
   if (c.lunar_angles) y << "lunar_angles:\n  file: " << Q(c.lunar_angles->file) << "\n";
-  if (c.gyro) y << "gyro:\n  file: " << Q(c.gyro->file) << "\n";
+  if (c.gyro) y << GyroYaml(*c.gyro);
   y << "segments:\n";
   y << "  window_s: " << IntervalYaml(c.segments.window) << "   # [s] after launch\n";
   y << "  boundaries_s: " << ListYaml(c.segments.boundaries_s) << "\n";

@@ -20,6 +20,7 @@
 
 #include "estimator/csv.h"  // InputIssue
 #include "models/frames.h"
+#include "models/gyro_platform.h"
 #include "models/time.h"
 #include "models/trajectory.h"
 
@@ -63,7 +64,7 @@ struct VendorCalibration {
 };
 
 /// Interference of a spinning motor on the three magnetometers (section 2.4).
-struct MotorInterference {
+struct MotorInterferenceConfig {
   double frequency_hz = 0.0;                 ///< motor spin frequency [Hz]
   Eigen::Vector3d amplitude_mG = Eigen::Vector3d::Zero();  ///< peak on x, y, z [mG]
 };
@@ -75,7 +76,7 @@ struct MagnetometerConfig {
   double telemetry_min_v = 0.0;           ///< telemetry range lower edge [V]
   double telemetry_max_v = 5.0;           ///< telemetry range upper edge [V]
   VendorCalibration vendor_calibration;
-  std::optional<MotorInterference> motor_interference;
+  std::optional<MotorInterferenceConfig> motor_interference;
 };
 
 /// A reference lunar readout (Figure 29): time and angle known to reference_accuracy_rad.
@@ -107,9 +108,36 @@ struct LunarAnglesConfig {
   std::string file = "lunar_angles.csv";
 };
 
-/// Key `gyro` (optional; gyro platforms are described by later sections).
+/// Gyroscopic attitude platforms of report section 1 (models/gyro_platform.h).
+enum class GyroPlatform { kMars, kMidas, kAcs };
+
+/// "mars", "midas" or "acs".
+std::string GyroPlatformName(GyroPlatform platform);
+
+/// Key `gyro` (optional): the platform, its references and its per-channel conversion parameters.
+/// Only the member of the selected platform (mars, midas or acs) is used, checked and written.
+/// The noise members of the model structs (MarsChannelParams::noise_sigma_V,
+/// AcsParams::noise_sigma_V) are simulation settings: the loader leaves them 0 and the writer
+/// ignores them.
 struct GyroConfig {
-  std::string file = "gyro.csv";
+  std::string file = "gyro.csv";            ///< relative to the config's folder
+  GyroPlatform platform = GyroPlatform::kMars;
+  double sample_rate_hz = 100.0;            ///< nominal samples per second per channel [Hz]
+  /// Launch axis (el/az: from the ballistic trajectory unless given under gyro.reference) and the
+  /// notch, rail and TDC angles about it [rad].
+  GyroReference reference;
+  MarsParams mars;                          ///< kMars: potentiometer spans, biases, senses
+  MidasParams midas;                        ///< kMidas: encoder senses, initial angles
+  AcsParams acs = AcsParams::Default(AcsModel::k10370);  ///< kAcs: model, tables, combination
+  /// gyro.csv channel columns (after `t`) of the platform:
+  ///   mars:  roll_v, pitch_v, yaw_v                                         [V]
+  ///   midas: roll_count, pitch_count, yaw_count                             [counts, 0..1023]
+  ///   acs 10370/10380: roll_v, pitch_coarse_v, pitch_fine_v, yaw_coarse_v, yaw_fine_v   [V]
+  ///   acs 10390: roll_v, pitch_coarse_v, yaw_coarse_v                       [V]
+  std::vector<std::string> ChannelNames() const;
+  /// Throws InputError ("gyro...: ...") unless file is non-empty, sample_rate_hz > 0 and finite,
+  /// reference.Check() and the selected platform's Check() pass.
+  void Check() const;
 };
 
 /// Key `trajectory`: ballistic from parameters, or tabulated in a file.

@@ -252,6 +252,41 @@ void ParseFaults(const YamlNode& n, SimFaultsConfig* f) {
   f->lunar_clock_offset_s = n.NumberOr("lunar_clock_offset_s", 0.0, NumberRule::Closed(-1.0, 1.0));
 }
 
+void ParseGyro(const YamlNode& n, SimGyroConfig* g) {
+  n.CheckKeys({"enabled", "angle_noise_sigma_deg", "noise_sigma_v", "drift_deg_s", "drift_t_ref_s", "faults"});
+  g->enabled = n.BoolOr("enabled", true);
+  g->angle_noise_sigma_rad = DegOr(n, "angle_noise_sigma_deg", 0.0, NumberRule::Closed(0.0, 30.0));
+  g->noise_sigma_V = n.NumberOr("noise_sigma_v", 0.0, NumberRule::Closed(0.0, 1.0));
+  if (const auto d = n.Find("drift_deg_s")) g->drift_rad_s = Vec3(*d, NumberRule::Closed(-10.0, 10.0)) * kDegToRad;
+  g->drift_t_ref_s = n.NumberOr("drift_t_ref_s", 0.0);
+  if (const auto f = n.Find("faults")) {
+    f->CheckKeys({"dropouts", "spikes", "stuck"});
+    if (const auto d = f->Find("dropouts")) {
+      d->CheckKeys({"fraction", "mean_length_samples"});
+      g->dropout_fraction = d->NumberOr("fraction", 0.0, NumberRule::HalfOpen(0.0, 0.5));
+      g->dropout_mean_length = d->NumberOr("mean_length_samples", g->dropout_mean_length, NumberRule::Closed(1.0, 1e6));
+    }
+    if (const auto s = f->Find("spikes")) {
+      s->CheckKeys({"fraction", "amplitude_v", "amplitude_counts"});
+      g->spike_fraction = s->NumberOr("fraction", 0.0, NumberRule::Closed(0.0, 0.5));
+      if (const auto a = s->Find("amplitude_v")) g->spike_amplitude_V = a->AsNumber(NumberRule::NonNegative());
+      if (const auto a = s->Find("amplitude_counts")) {
+        g->spike_amplitude_counts = static_cast<double>(a->AsInteger(NumberRule::Closed(0, 1023)));
+      }
+    }
+    if (const auto st = f->Find("stuck")) {
+      for (const YamlNode& item : st->Items()) {
+        item.CheckKeys({"channel", "interval_s"});
+        GyroStuckFault sf;
+        sf.channel = item.String("channel");
+        const auto [a, b] = item.Get("interval_s").AsInterval();
+        sf.interval = {a, b};
+        g->stuck.push_back(sf);
+      }
+    }
+  }
+}
+
 // Degrees text that reads back to the same radians (as flight_config.cc's writer).
 std::string Deg(double rad) {
   const double deg = RadToDeg(rad);
@@ -280,7 +315,7 @@ SimulationConfig ParseSimulationConfig(const std::string& text, const std::strin
                                        const std::string& base_dir) {
   const YamlNode root = YamlNode::Parse(text, source_name);
   root.CheckKeys({"flight", "seed", "span_s", "trajectory_step_s", "attitude", "magnetometer",
-                  "lunar_sensor", "photometers", "faults", "truth"});
+                  "lunar_sensor", "photometers", "faults", "gyro", "truth"});
   SimulationConfig c;
   c.source_path = source_name;
   c.base_dir = base_dir;
@@ -296,6 +331,10 @@ SimulationConfig ParseSimulationConfig(const std::string& text, const std::strin
   if (const auto l = root.Find("lunar_sensor")) ParseLunar(*l, &c.lunar_sensor);
   if (const auto p = root.Find("photometers")) ParsePhotometers(*p, &c.photometers);
   if (const auto f = root.Find("faults")) ParseFaults(*f, &c.faults);
+  if (const auto g = root.Find("gyro")) {
+    c.gyro = SimGyroConfig{};
+    ParseGyro(*g, &*c.gyro);
+  }
   if (const auto t = root.Find("truth")) {
     t->CheckKeys({"rate_hz", "include_readout_times"});
     c.truth.rate_hz = t->NumberOr("rate_hz", 100.0, NumberRule::Closed(0.01, 10000.0));
@@ -422,6 +461,24 @@ std::string SimulationConfigToYaml(const SimulationConfig& c) {
         << N(s.interval.end_s) << "]}\n";
   }
   y << "  lunar_clock_offset_s: " << N(f.lunar_clock_offset_s) << "\n";
+  if (c.gyro) {
+    const SimGyroConfig& g = *c.gyro;
+    y << "gyro:   # used when the flight config has gyro:\n  enabled: " << (g.enabled ? "true" : "false")
+      << "\n  angle_noise_sigma_deg: " << Deg(g.angle_noise_sigma_rad) << "\n  noise_sigma_v: " << N(g.noise_sigma_V)
+      << "\n  drift_deg_s: " << V3Deg(g.drift_rad_s) << "   # roll, pitch, yaw [deg/s]\n  drift_t_ref_s: "
+      << N(g.drift_t_ref_s) << "\n";
+    y << "  faults:\n    dropouts: {fraction: " << N(g.dropout_fraction) << ", mean_length_samples: "
+      << N(g.dropout_mean_length) << "}\n    spikes: {fraction: " << N(g.spike_fraction);
+    if (g.spike_amplitude_V) y << ", amplitude_v: " << N(*g.spike_amplitude_V);
+    if (g.spike_amplitude_counts) y << ", amplitude_counts: " << N(*g.spike_amplitude_counts);
+    y << "}\n";
+    if (!g.stuck.empty()) {
+      y << "    stuck:\n";
+      for (const GyroStuckFault& s : g.stuck)
+        y << "      - {channel: " << JsonQuote(s.channel) << ", interval_s: [" << N(s.interval.start_s) << ", "
+          << N(s.interval.end_s) << "]}\n";
+    }
+  }
   y << "truth: {rate_hz: " << N(c.truth.rate_hz)
     << ", include_readout_times: " << (c.truth.include_readout_times ? "true" : "false") << "}\n";
   return y.str();

@@ -120,6 +120,29 @@ struct SimFaultsConfig {
   double lunar_clock_offset_s = 0.0;    ///< added to lunar sensor times [s]
 };
 
+/// A held gyro channel (key `gyro.faults.stuck`).
+struct GyroStuckFault {
+  std::string channel;    ///< a gyro.csv column of the platform, e.g. "pitch_count"
+  TimeInterval interval;  ///< [s]: holds the last value before start_s
+};
+
+/// Key `gyro` (platform, references, channel parameters and sample rate: flight config `gyro:`).
+/// The gyro telemetry is made only when the flight config has a `gyro:` section.
+struct SimGyroConfig {
+  bool enabled = true;                      ///< false: no gyro.csv (and no `gyro:` in flight.yaml)
+  double angle_noise_sigma_rad = 0.0;       ///< white noise on each gimbal angle before the model [rad]
+  double noise_sigma_V = 0.0;               ///< white telemetry noise after the model [V] (MARS, ACS)
+  Eigen::Vector3d drift_rad_s = Eigen::Vector3d::Zero();  ///< roll, pitch, yaw drift rates [rad/s]
+  double drift_t_ref_s = 0.0;               ///< time of zero drift [s] (0: uncaged at launch)
+  // Telemetry faults, as the magnetometer's (SimFaultsConfig): rows dropped, values spiked, held.
+  double dropout_fraction = 0.0;            ///< expected fraction of gyro rows removed [-]
+  double dropout_mean_length = 10.0;        ///< mean run length [samples]
+  double spike_fraction = 0.0;              ///< fraction of channel values spiked [-]
+  std::optional<double> spike_amplitude_V;        ///< +- spike [V] (MARS, ACS); default 0.5 V
+  std::optional<double> spike_amplitude_counts;   ///< +- spike [counts] (MIDAS, integer); default 100
+  std::vector<GyroStuckFault> stuck;
+};
+
 /// Key `truth`.
 struct SimTruthConfig {
   double rate_hz = 100.0;               ///< truth.csv rows per second [Hz]
@@ -137,6 +160,7 @@ struct SimulationConfig {
   SimLunarSensorConfig lunar_sensor;
   SimPhotometersConfig photometers;
   SimFaultsConfig faults;
+  std::optional<SimGyroConfig> gyro;  ///< key `gyro` (needs `gyro:` in the flight config)
   SimTruthConfig truth;
 
   std::string source_path;  ///< path as given

@@ -10,6 +10,7 @@
 #include "estimator/simulator_magnetometer.h"
 #include "models/aero_torque.h"
 #include "models/errors.h"
+#include "models/gyro_platform.h"
 #include "models/photometer.h"
 #include "models/rigid_body.h"
 
@@ -25,8 +26,28 @@ enum Stream : std::uint32_t {
   kStreamLunar = 2,
   kStreamDropouts = 3,
   kStreamSpikes = 4,
+  kStreamGyro = 5,
+  kStreamGyroDropouts = 6,
+  kStreamGyroSpikes = 7,
   kStreamPhotometer0 = 100,  // + photometer index
 };
+
+// Dropout runs over n rows (one uniform draw per row, always): a run starts with probability
+// p_start per kept row and continues with probability 1 - 1/L per row (geometric, mean L), so
+// that the expected dropped fraction is f for p_start = f / (L (1 - f)). true = dropped.
+std::vector<bool> DropoutMask(std::size_t n, double fraction, double mean_length, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double L = mean_length, f = fraction;
+  const double p_start = f > 0.0 ? f / (L * (1.0 - f)) : 0.0;
+  std::vector<bool> dropped(n, false);
+  bool in_run = false;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double draw = u(rng);
+    in_run = in_run ? (draw >= 1.0 / L) : (draw < p_start);
+    dropped[k] = in_run;
+  }
+  return dropped;
+}
 
 std::mt19937_64 MakeStream(std::uint64_t seed, std::uint32_t stream) {
   std::seed_seq seq{static_cast<std::uint32_t>(seed & 0xffffffffu), static_cast<std::uint32_t>(seed >> 32),
@@ -267,6 +288,195 @@ std::vector<TrajectorySample> TabulateTrajectory(const Trajectory& traj, const G
 
 JsonValue Vec3Json(const Eigen::Vector3d& v) { return JsonValue::NumberArray({v(0), v(1), v(2)}); }
 
+// ---- Gyro platform (report section 1). ----
+
+// True gimbal angles at the times t (increasing): GyroAnglesFromAttitude, with roll and pitch
+// unwrapped (continuous) from the wrapped value at t[0]. Between samples the attitude is
+// evaluated at substeps so that no step turns the body by more than 45 deg (|omega| dt), which
+// keeps every wrapped increment well inside (-180, 180) deg.
+std::vector<GyroAngles> TrueGyroAngles(const GyroReference& ref, const TruthAttitude& truth,
+                                       const std::vector<double>& t, double* max_abs_yaw_rad) {
+  std::vector<GyroAngles> out;
+  out.reserve(t.size());
+  *max_abs_yaw_rad = 0.0;
+  if (t.empty()) return out;
+  GyroAngles wrapped = GyroAnglesFromAttitude(ref, truth.RotationNedFromBody(t[0]));
+  out.push_back(wrapped);
+  double omega_prev = truth.BodyRate_B(t[0]).norm();
+  for (std::size_t k = 1; k < t.size(); ++k) {
+    const double dt = t[k] - t[k - 1];
+    const double omega = truth.BodyRate_B(t[k]).norm();
+    const int steps = std::max(1, static_cast<int>(std::ceil(std::max(omega, omega_prev) * dt / (kPi / 4))));
+    omega_prev = omega;
+    GyroAngles acc = out.back();
+    for (int j = 1; j <= steps; ++j) {
+      const double tj = j == steps ? t[k] : t[k - 1] + dt * j / steps;
+      const GyroAngles w = GyroAnglesFromAttitude(ref, truth.RotationNedFromBody(tj));
+      acc.roll_rad += WrapPi(w.roll_rad - wrapped.roll_rad);
+      acc.pitch_rad += WrapPi(w.pitch_rad - wrapped.pitch_rad);
+      acc.yaw_rad = w.yaw_rad;
+      wrapped = w;
+    }
+    out.push_back(acc);
+  }
+  for (const GyroAngles& a : out) *max_abs_yaw_rad = std::max(*max_abs_yaw_rad, std::abs(a.yaw_rad));
+  return out;
+}
+
+struct GyroSimOutput {
+  NamedSeries series;                        // gyro.csv
+  GyroAngles initial_measured;               // noise-free drifted angles at the first sample [rad]
+  double max_abs_yaw_rad = 0.0;
+  std::size_t dropped_rows = 0, spiked_values = 0, stuck_values = 0;
+};
+
+GyroSimOutput SimulateGyro(const SimGyroConfig& sg, const GyroConfig& gc, const TruthAttitude& truth, double A,
+                           double B, std::uint64_t seed, const std::string& source) {
+  const bool midas = gc.platform == GyroPlatform::kMidas;
+  if (midas && sg.noise_sigma_V > 0.0) {
+    throw InputError(source + ": gyro.noise_sigma_v: a MIDAS platform telemeters encoder counts, not volts; "
+                     "use gyro.angle_noise_sigma_deg");
+  }
+  if (midas && sg.spike_amplitude_V) {
+    throw InputError(source + ": gyro.faults.spikes.amplitude_v: a MIDAS platform telemeters counts; use amplitude_counts");
+  }
+  if (!midas && sg.spike_amplitude_counts) {
+    throw InputError(source + ": gyro.faults.spikes.amplitude_counts: a " + GyroPlatformName(gc.platform) +
+                     " platform telemeters volts; use amplitude_v");
+  }
+  GyroSimOutput out;
+  NamedSeries& series = out.series;
+  series.names = gc.ChannelNames();
+  for (const GyroStuckFault& f : sg.stuck) {
+    if (std::find(series.names.begin(), series.names.end(), f.channel) == series.names.end()) {
+      std::string list;
+      for (const std::string& n : series.names) {
+        if (!list.empty()) list += ", ";
+        list += n;
+      }
+      throw InputError(source + ": gyro.faults.stuck: '" + f.channel + "' is not a gyro.csv channel of the " +
+                       GyroPlatformName(gc.platform) + " platform (" + list + ")");
+    }
+  }
+  const auto count = static_cast<std::size_t>(std::floor((B - A) * gc.sample_rate_hz + 1e-9)) + 1;
+  for (std::size_t k = 0; k < count; ++k) series.t_s.push_back(A + static_cast<double>(k) / gc.sample_rate_hz);
+  const std::vector<GyroAngles> truth_angles = TrueGyroAngles(gc.reference, truth, series.t_s, &out.max_abs_yaw_rad);
+
+  // Measured gimbal angles: truth + drift (t - t_ref) + white angle noise (3 draws per sample, always).
+  std::mt19937_64 rng = MakeStream(seed, kStreamGyro);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::vector<GyroAngles> measured(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    const double dt = series.t_s[k] - sg.drift_t_ref_s;
+    GyroAngles m = truth_angles[k];
+    m.roll_rad += sg.drift_rad_s(0) * dt;
+    m.pitch_rad += sg.drift_rad_s(1) * dt;
+    m.yaw_rad += sg.drift_rad_s(2) * dt;
+    if (k == 0) out.initial_measured = m;
+    m.roll_rad += sg.angle_noise_sigma_rad * normal(rng);
+    m.pitch_rad += sg.angle_noise_sigma_rad * normal(rng);
+    m.yaw_rad += sg.angle_noise_sigma_rad * normal(rng);
+    measured[k] = m;
+  }
+  std::vector<double> roll(count), pitch(count), yaw(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    roll[k] = measured[k].roll_rad;
+    pitch[k] = measured[k].pitch_rad;
+    yaw[k] = measured[k].yaw_rad;
+  }
+  // Forward models (telemetry noise from the same stream, after the angle noise).
+  switch (gc.platform) {
+    case GyroPlatform::kMars: {
+      MarsParams p = gc.mars;
+      p.roll.noise_sigma_V = p.pitch.noise_sigma_V = p.yaw.noise_sigma_V = sg.noise_sigma_V;
+      series.values.push_back(SimulateMarsVolts(p.roll, roll, rng));
+      series.values.push_back(SimulateMarsVolts(p.pitch, pitch, rng));
+      series.values.push_back(SimulateMarsVolts(p.yaw, yaw, rng));
+      break;
+    }
+    case GyroPlatform::kMidas: {
+      const MidasChannelParams* ch[3] = {&gc.midas.roll, &gc.midas.pitch, &gc.midas.yaw};
+      const std::vector<double>* angle[3] = {&roll, &pitch, &yaw};
+      for (int i = 0; i < 3; ++i) {
+        std::vector<double> counts(count);
+        for (std::size_t k = 0; k < count; ++k) counts[k] = MidasCountFromAngle(*ch[i], (*angle[i])[k]);
+        series.values.push_back(std::move(counts));
+      }
+      break;
+    }
+    case GyroPlatform::kAcs: {
+      AcsParams p = gc.acs;
+      p.noise_sigma_V = sg.noise_sigma_V;
+      // The roll potentiometer reads the roll modulo 360 deg (in [-180, 180)), clipping in the
+      // band beyond its table (+-170 deg for 10370/10380); pitch and yaw are continuous.
+      std::vector<GyroAngles> acs_angles = measured;
+      for (GyroAngles& a : acs_angles) a.roll_rad = WrapPi(a.roll_rad);
+      AcsTelemetry tm = SimulateAcs(p, acs_angles, rng);
+      series.values.push_back(std::move(tm.roll_V));
+      series.values.push_back(std::move(tm.pitch_coarse_V));
+      if (p.model != AcsModel::k10390) series.values.push_back(std::move(tm.pitch_fine_V));
+      series.values.push_back(std::move(tm.yaw_coarse_V));
+      if (p.model != AcsModel::k10390) series.values.push_back(std::move(tm.yaw_fine_V));
+      break;
+    }
+  }
+  // Faults: spikes (two draws per value, always), stuck channels, then dropped rows.
+  {
+    std::mt19937_64 spike_rng = MakeStream(seed, kStreamGyroSpikes);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const double amplitude = midas ? sg.spike_amplitude_counts.value_or(100.0) : sg.spike_amplitude_V.value_or(0.5);
+    for (std::size_t k = 0; k < count; ++k) {
+      for (std::vector<double>& channel : series.values) {
+        const double draw = u(spike_rng), sign = u(spike_rng) < 0.5 ? -1.0 : 1.0;
+        if (draw < sg.spike_fraction) {
+          double v = channel[k] + sign * amplitude;
+          if (midas) v = std::fmod(std::fmod(v, kMidasCountsPerTurn) + kMidasCountsPerTurn, kMidasCountsPerTurn);
+          channel[k] = v;
+          ++out.spiked_values;
+        }
+      }
+    }
+  }
+  for (const GyroStuckFault& f : sg.stuck) {
+    const auto index = static_cast<std::size_t>(
+        std::find(series.names.begin(), series.names.end(), f.channel) - series.names.begin());
+    std::vector<double>& channel = series.values[index];
+    bool have = false;
+    double held = 0.0;
+    for (std::size_t k = 0; k < count; ++k) {
+      const double t = series.t_s[k];
+      if (t < f.interval.start_s) {
+        held = channel[k];
+        have = true;
+      } else if (t <= f.interval.end_s) {
+        if (!have) {
+          held = channel[k];
+          have = true;
+        }
+        channel[k] = held;
+        ++out.stuck_values;
+      }
+    }
+  }
+  {
+    std::mt19937_64 drop_rng = MakeStream(seed, kStreamGyroDropouts);
+    const std::vector<bool> dropped = DropoutMask(count, sg.dropout_fraction, sg.dropout_mean_length, drop_rng);
+    NamedSeries kept;
+    kept.names = series.names;
+    kept.values.resize(series.values.size());
+    for (std::size_t k = 0; k < count; ++k) {
+      if (dropped[k]) {
+        ++out.dropped_rows;
+        continue;
+      }
+      kept.t_s.push_back(series.t_s[k]);
+      for (std::size_t i = 0; i < series.values.size(); ++i) kept.values[i].push_back(series.values[i][k]);
+    }
+    series = std::move(kept);
+  }
+  return out;
+}
+
 }  // namespace
 
 SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig& flight_in,
@@ -355,7 +565,7 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
     ms.motor_wobble_period_s = mc.motor_wobble_period_s;
     ms.motor_wobble_phase_rad = mc.motor_wobble_phase_rad;
     ms.motor_t_ref_s = mc.motor_t_ref_s;
-    MotorInterference eff;
+    MotorInterferenceConfig eff;
     eff.frequency_hz = ms.motor_frequency_hz;
     eff.amplitude_mG = ms.motor_amplitude_mG;
     flight.magnetometer.motor_interference = eff;
@@ -533,17 +743,9 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
   MagnetometerSamples samples;
   {
     std::mt19937_64 rng = MakeStream(seed, kStreamDropouts);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    // A run starts with probability p_start per kept sample and continues with probability
-    // 1 - 1/L per sample (geometric, mean L): the expected dropped fraction is f for
-    // p_start = f / (L (1 - f)).
-    const double L = fc.dropout_mean_length, f = fc.dropout_fraction;
-    const double p_start = f > 0.0 ? f / (L * (1.0 - f)) : 0.0;
-    bool in_run = false;
+    const std::vector<bool> dropped = DropoutMask(mag.t_s.size(), fc.dropout_fraction, fc.dropout_mean_length, rng);
     for (std::size_t k = 0; k < mag.t_s.size(); ++k) {
-      const double draw = u(rng);
-      in_run = in_run ? (draw >= 1.0 / L) : (draw < p_start);
-      if (in_run) {
+      if (dropped[k]) {
         ++result.faults.dropped_rows;
         continue;
       }
@@ -552,6 +754,45 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
       samples.y_v.push_back(mag.volts_V[k](1));
       samples.z_v.push_back(mag.volts_V[k](2));
     }
+  }
+
+  // ---- 7. Gyro platform. ----
+  std::optional<NamedSeries> gyro_series;
+  JsonValue gyro_json;  // null without a gyro
+  if (cfg.gyro && !flight.gyro) {
+    throw InputError(cfg.source_path + ": gyro: the flight config " + flight_in.source_path +
+                     " has no gyro: section (platform, references, channels)");
+  }
+  const SimGyroConfig sg = cfg.gyro.value_or(SimGyroConfig{});
+  if (flight.gyro && !sg.enabled) flight.gyro.reset();
+  if (flight.gyro) {
+    GyroSimOutput g = SimulateGyro(sg, *flight.gyro, truth, A, B, seed, cfg.source_path);
+    // The bundle's conversion parameters start at the simulated first sample: its channels'
+    // initial angles (which select the span / turn of the first reading) are the noise-free
+    // drifted angles there.
+    GyroConfig& gc = *flight.gyro;
+    const double initial[3] = {g.initial_measured.roll_rad, g.initial_measured.pitch_rad, g.initial_measured.yaw_rad};
+    MarsChannelParams* mars[3] = {&gc.mars.roll, &gc.mars.pitch, &gc.mars.yaw};
+    MidasChannelParams* midas[3] = {&gc.midas.roll, &gc.midas.pitch, &gc.midas.yaw};
+    for (int i = 0; i < 3; ++i) {
+      mars[i]->initial_angle_rad = initial[i];
+      midas[i]->initial_angle_rad = initial[i];
+    }
+    gyro_json = JsonValue::MakeObject();
+    gyro_json.Set("platform", GyroPlatformName(gc.platform))
+        .Set("sample_rate_hz", gc.sample_rate_hz)
+        .Set("rows", g.series.size())
+        .Set("drift_deg_s", Vec3Json(sg.drift_rad_s * kRadToDeg))
+        .Set("drift_t_ref_s", sg.drift_t_ref_s)
+        .Set("angle_noise_sigma_deg", RadToDeg(sg.angle_noise_sigma_rad))
+        .Set("noise_sigma_v", sg.noise_sigma_V)
+        .Set("initial_angles_deg", Vec3Json(Eigen::Vector3d(initial[0], initial[1], initial[2]) * kRadToDeg))
+        .Set("max_abs_yaw_deg", RadToDeg(g.max_abs_yaw_rad))
+        .Set("dropped_rows", g.dropped_rows)
+        .Set("spiked_values", g.spiked_values)
+        .Set("stuck_values", g.stuck_values);
+    if (gc.platform == GyroPlatform::kAcs) gyro_json.Set("acs_model", AcsModelName(gc.acs.model));
+    gyro_series = std::move(g.series);
   }
 
   // ---- Truth rows. ----
@@ -578,6 +819,7 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
   result.bundle.lunar_angles = std::move(lunar_angles);
   result.bundle.trajectory = std::move(table);
   result.bundle.truth = std::move(truth_rows);
+  result.bundle.gyro = std::move(gyro_series);
 
   // ---- truth_parameters.json ----
   JsonValue tp = JsonValue::MakeObject();
@@ -645,6 +887,7 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
       .Set("stuck_values", result.faults.stuck_values)
       .Set("dropped_readouts", result.faults.dropped_readouts);
   tp.Set("faults", faults);
+  if (!gyro_json.IsNull()) tp.Set("gyro", gyro_json);
   result.truth_parameters = tp;
   result.total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   return result;

@@ -1,5 +1,6 @@
 // \brief The flight simulator of `spinaxis simulate`: experiment YAML -> truth attitude ->
-//        magnetometer, lunar sensor and photometer telemetry (+ faults) -> a flight bundle.
+//        magnetometer, lunar sensor, photometer and gyro platform telemetry (+ faults) -> a flight
+//        bundle.
 //
 // Pipeline (docs/simulation.md has the details and the experiment schema):
 //   1. FlightConfig of the experiment's `flight:`; its trajectory is tabulated every
@@ -14,8 +15,12 @@
 //   4. Lunar sensor: FindReadouts on the truth, timing noise, angles per the saturation setting.
 //   5. Photometers (SampleSeries) and the derived lunar angles (ReadPhotometerPeaks, merged).
 //   6. Faults (dropouts, spikes, stuck channels, lunar clock offset).
+//   7. Gyro platform (flight `gyro:`): GyroAnglesFromAttitude of the truth, unwrapped, + drift +
+//      angle noise, through the MARS / MIDAS / ACS forward model (models/gyro_platform.h), gyro
+//      faults; gyro.csv holds GyroConfig::ChannelNames(); the bundle's flight.yaml gets each
+//      channel's initial_angle_deg at the first sample.
 // Random numbers: one std::mt19937_64 per stream (magnetometer, lunar sensor, each photometer,
-// each fault kind), seeded with std::seed_seq{seed_lo, seed_hi, stream id}: the same seed gives the
+// each fault kind, gyro noise, gyro spikes, gyro dropouts), seeded with std::seed_seq{seed_lo, seed_hi, stream id}: the same seed gives the
 // same bytes; changing a stream's settings does not reshuffle the others.
 #pragma once
 

@@ -1,9 +1,9 @@
 // \brief Internal to the simulator (estimator/simulator.cc): the magnetometer chain of
 // models/magnetometer_model.h behind a header that includes neither it nor flight_config.h.
 //
-// Why a separate translation unit: flight_config.h declares `struct MotorInterference` and
-// magnetometer_model.h declares `using MotorInterference = MotorInterferenceT<double>` in the same
-// namespace, so the two headers cannot be included together (reported to the lead engineer).
+// It was split out when flight_config.h's motor struct clashed with magnetometer_model.h's
+// `MotorInterference` alias; the config struct is now MotorInterferenceConfig, so the split only
+// keeps the simulator's magnetometer code in one place.
 #pragma once
 
 #include <array>

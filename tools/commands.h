@@ -18,4 +18,10 @@ void AddCheckCommand(CLI::App& app, Action* action);
 /// Register `spinaxis simulate <experiment.yaml> --out DIR [--seed N]`.
 void AddSimulateCommand(CLI::App& app, Action* action);
 
+/// Register `spinaxis eval --truth DIR --solution DIR`.
+void AddEvalCommand(CLI::App& app, Action* action);
+
+/// Register `spinaxis reprocess <input> --out DIR`.
+void AddReprocessCommand(CLI::App& app, Action* action);
+
 }  // namespace spinaxis::cli

@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
   spinaxis::cli::Action action;
   spinaxis::cli::AddEnvCommands(app, &action);
   spinaxis::cli::AddCheckCommand(app, &action);
+  spinaxis::cli::AddEvalCommand(app, &action);
+  spinaxis::cli::AddReprocessCommand(app, &action);
   spinaxis::cli::AddSimulateCommand(app, &action);
   try {
     app.parse(argc, argv);

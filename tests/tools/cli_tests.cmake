@@ -57,3 +57,30 @@ set_tests_properties(tools/cli.simulate_clean_cone_bundle_exists PROPERTIES FIXT
 spinaxis_cli_test(simulate_bad_key 1 "bad_simulation\\.yaml:[0-9]+: .*spn_s"
                   simulate tests/data/sim/bad_simulation.yaml --out ${CMAKE_BINARY_DIR}/cli_simulate_bad)
 spinaxis_cli_test(simulate_missing_out 2 "--out" simulate configs/sim/clean_cone.yaml)
+
+# simulate: the MIDAS gyro preset (gyro.csv), then `check` on the bundle it wrote.
+spinaxis_cli_test(simulate_gyro_flight 0 "simulated GYRO-SIM-1 \\(seed 1\\)"
+                  simulate configs/sim/gyro_flight.yaml --out ${CMAKE_BINARY_DIR}/cli_gyro)
+set_tests_properties(tools/cli.simulate_gyro_flight PROPERTIES FIXTURES_SETUP simulate_gyro_flight)
+spinaxis_cli_test(check_gyro_flight 0 "status: valid.*gyro"
+                  check ${CMAKE_BINARY_DIR}/cli_gyro)
+set_tests_properties(tools/cli.check_gyro_flight PROPERTIES FIXTURES_REQUIRED simulate_gyro_flight)
+add_test(NAME tools/cli.simulate_gyro_flight_header
+         COMMAND ${CMAKE_COMMAND} -E cat ${CMAKE_BINARY_DIR}/cli_gyro/flight.yaml ${CMAKE_BINARY_DIR}/cli_gyro/gyro.csv)
+set_tests_properties(tools/cli.simulate_gyro_flight_header PROPERTIES FIXTURES_REQUIRED simulate_gyro_flight
+                     PASS_REGULAR_EXPRESSION "platform: midas.*t,roll_count,pitch_count,yaw_count")
+
+# reprocess + eval: a short window of the embedded A09.209-1 flight (simulated on the fly), then
+# its evaluation against a simulated truth made with the same seed.
+spinaxis_cli_test(reprocess_a09_window 0 "reprocessed A09\\.209-1.*converged"
+                  reprocess configs/a09_209_1.yaml --out ${CMAKE_BINARY_DIR}/cli_reprocess_a09 --t-begin 130 --t-end 150)
+set_tests_properties(tools/cli.reprocess_a09_window PROPERTIES FIXTURES_SETUP reprocess_a09)
+spinaxis_cli_test(simulate_a09_truth 0 "simulated A09\\.209-1"
+                  simulate configs/sim/a09_209_1.yaml --out ${CMAKE_BINARY_DIR}/cli_truth_a09 --seed 1)
+set_tests_properties(tools/cli.simulate_a09_truth PROPERTIES FIXTURES_SETUP truth_a09)
+spinaxis_cli_test(eval_a09_window 0 "window.*segment 3"
+                  eval --truth ${CMAKE_BINARY_DIR}/cli_truth_a09 --solution ${CMAKE_BINARY_DIR}/cli_reprocess_a09)
+set_tests_properties(tools/cli.eval_a09_window PROPERTIES FIXTURES_REQUIRED "reprocess_a09;truth_a09")
+spinaxis_cli_test(reprocess_missing_input 1 "no_such_bundle" reprocess tests/data/no_such_bundle --out ${CMAKE_BINARY_DIR}/cli_none)
+spinaxis_cli_test(reprocess_bad_method 1 "legacy" reprocess configs/a09_209_1.yaml --method legacy --out ${CMAKE_BINARY_DIR}/cli_none)
+spinaxis_cli_test(eval_missing 1 "attitude\\.csv|truth\\.csv|flight\\.yaml" eval --truth tests/data/no_such --solution tests/data/no_such)

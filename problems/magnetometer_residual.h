@@ -1,0 +1,236 @@
+// \brief Magnetometer residual of the joint estimator: K consecutive samples of the three axes in one functor.
+//
+// For sample i (time t_i [s] on the magnetometer time base, true field f_NED_i [mG] at the rocket,
+// NED components, precomputed by the caller from the environment with NedFromNeu):
+//   R_i    = R_NED_B(t_i) = C_L Rot_x(phi_i) Rot_z(alpha) Rot_x(psi_i)         models/coning.h,
+//            phi_i = w_p (t_i - t_ref) + phi0, psi_i = w_r (t_i - t_ref) + psi0  (Eq. 3.3-1 for the axis)
+//   b_i    = R_i^T f_NED_i                                true field, body components [mG]
+//   s_i    = A b_i                                        A rows = unit sensor axes a_x, a_y, a_z in
+//                                                         body components (constant, from the config)
+//   m_i    = (I + Bmat) s_i + c0 + c1 tau + c2 tau^2      Eq. (2.5-1) with perm = 0 (c0 IS the
+//                                                         permanent field + constant bias), tau = t_i -
+//                                                         bias_t_ref [s]; Bmat = induced[9] row-major
+//            + amp_j sin(Phi(t_i) + phase_j)              motor line, Phi from models/magnetometer_model.h
+//                                                         with f0 = motor[6] (rate/wobble: constants)
+//   volts output:  e_i = VendorCurve_j(m_ij) - V_meas_ij  [V]   (report Figure 19 curve per axis)
+//   field output:  e_i = m_ij - m_meas_ij                 [mG]  (calibrated input, no vendor curve)
+// The residual is e weighted by DiagonalNoise (problems/residual_utils.h): r_ij = w_i e_ij / sigma_j
+// with the caller's IRLS / despiking weight w_i (0 excludes a spike or a saturated sample) and the
+// per-axis sigma_j [V or mG]; MagnetometerBatchResidual::Noise builds it from the samples.
+//
+// Parameter blocks (problems/joint_parameters.h): L_NED[3], motion[5], bias[9], induced[9],
+// motor[7]. Batching: C_L, Rot_z(alpha), I + Bmat and the motor constants are formed once per
+// K samples (they dominate a single sample's cost with 33-dimensional Jets).
+// A saturated axis (|m| beyond the vendor table) has zero slope: the caller should give it w = 0.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <memory>
+#include <sstream>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "models/coning.h"
+#include "models/errors.h"
+#include "models/magnetometer_model.h"
+#include "models/vendor_curve.h"
+#include "problems/joint_parameters.h"
+#include "problems/residual_utils.h"
+
+namespace spinaxis {
+
+/// What the magnetometer residual compares: raw telemetered volts through the vendor curve, or
+/// fields already converted to mG (calibrated input).
+enum class MagnetometerOutput { kVolts, kFieldMg };
+
+/// One sample of the three axes as the residual sees it.
+struct MagnetometerResidualSample {
+  double t_s = 0.0;  ///< sample time on the magnetometer time base [s] after launch
+  /// Measured output: volts [V] (kVolts) or calibrated field [mG] (kFieldMg), axes x, y, z.
+  Eigen::Vector3d measured = Eigen::Vector3d::Zero();
+  Eigen::Vector3d field_NED_mG = Eigen::Vector3d::Zero();  ///< true field at the rocket, NED [mG]
+  double weight = 1.0;  ///< IRLS / despiking weight [dimensionless], >= 0; 0 excludes the sample
+};
+
+/// Constants of the magnetometer chain shared by every batch of a flight.
+struct MagnetometerChainConstants {
+  Eigen::Matrix3d axes_B = Eigen::Matrix3d::Identity();  ///< rows: unit sensor axes, body comps
+  double segment_t_ref_s = 0.0;  ///< t_ref of the coning segment's phases [s]
+  double bias_t_ref_s = 0.0;     ///< t_ref of the bias polynomial [s]
+  double motor_t_ref_s = 0.0;    ///< t_ref of the motor phases [s]
+  double motor_frequency_rate_hz_per_s = 0.0;  ///< fixed linear motor frequency drift [Hz/s]
+  double motor_wobble_amplitude_hz = 0.0;      ///< fixed sinusoidal drift amplitude [Hz]
+  double motor_wobble_period_s = 60.0;         ///< its period [s] (> 0)
+  double motor_wobble_phase_rad = 0.0;         ///< its phase at motor_t_ref_s [rad]
+  /// Vendor curves of the x, y, z axes (kVolts only; may be null for kFieldMg). Shared, constant.
+  std::shared_ptr<const std::array<VendorCurve, 3>> curves;
+  /// Per-axis noise sigma [V] (kVolts) or [mG] (kFieldMg), > 0.
+  Eigen::Vector3d sigma = Eigen::Vector3d::Constant(0.002);
+
+  /// The constants of a magnetometer parameter set (axes from its mounting, t_refs and motor drift
+  /// from its bias and motor), with the Figure 19 curve on all axes.
+  static MagnetometerChainConstants FromParams(const MagnetometerParams& params,
+                                               double segment_t_ref_s, const Eigen::Vector3d& sigma) {
+    MagnetometerChainConstants c;
+    c.axes_B = MagnetometerAxesB(params);
+    c.segment_t_ref_s = segment_t_ref_s;
+    c.bias_t_ref_s = params.bias.t_ref_s;
+    c.motor_t_ref_s = params.motor.t_ref_s;
+    c.motor_frequency_rate_hz_per_s = params.motor.frequency_rate_hz_per_s;
+    c.motor_wobble_amplitude_hz = params.motor.wobble_amplitude_hz;
+    c.motor_wobble_period_s = params.motor.wobble_period_s;
+    c.motor_wobble_phase_rad = params.motor.wobble_phase_rad;
+    auto curves = std::make_shared<std::array<VendorCurve, 3>>(
+        std::array<VendorCurve, 3>{VendorCurve::Figure19(), VendorCurve::Figure19(), VendorCurve::Figure19()});
+    c.curves = curves;
+    c.sigma = sigma;
+    return c;
+  }
+
+  /// Throws InputError naming the bad value (non-finite axes or times, sigma <= 0, wobble period
+  /// <= 0, missing curves for kVolts).
+  void Check(MagnetometerOutput output) const {
+    if (!axes_B.allFinite()) throw InputError("magnetometer residual: non-finite sensor axes");
+    if (!std::isfinite(segment_t_ref_s) || !std::isfinite(bias_t_ref_s) || !std::isfinite(motor_t_ref_s))
+      throw InputError("magnetometer residual: non-finite reference time (segment, bias or motor t_ref)");
+    for (int j = 0; j < 3; ++j) {
+      if (!(sigma(j) > 0.0 && std::isfinite(sigma(j)))) {
+        std::ostringstream msg;
+        msg << "magnetometer residual: sigma of axis " << "xyz"[j] << " = " << sigma(j)
+            << "; need a finite value > 0 ([V] for volts, [mG] for calibrated fields)";
+        throw InputError(msg.str());
+      }
+    }
+    if (!(motor_wobble_period_s > 0.0 && std::isfinite(motor_wobble_period_s)) ||
+        !std::isfinite(motor_frequency_rate_hz_per_s) || !std::isfinite(motor_wobble_amplitude_hz) ||
+        !std::isfinite(motor_wobble_phase_rad))
+      throw InputError("magnetometer residual: bad fixed motor drift (need finite values, period > 0 s)");
+    if (output == MagnetometerOutput::kVolts && !curves)
+      throw InputError("magnetometer residual: volts output needs the vendor curves of the three axes");
+  }
+};
+
+/// Residual of K consecutive magnetometer samples (3K rows: x, y, z of sample 0, then sample 1 ...).
+template <int K, MagnetometerOutput kOutput = MagnetometerOutput::kVolts>
+class MagnetometerBatchResidual
+    : public AutoDiffResidual<MagnetometerBatchResidual<K, kOutput>, 3 * K, kConingLSize,
+                              kConingMotionSize, kBiasSize, kInducedSize, kMotorSize> {
+ public:
+  static_assert(K >= 1, "a batch holds at least one sample");
+  static constexpr const char* kName = "magnetometer residual";
+  using Samples = std::array<MagnetometerResidualSample, K>;
+
+  /// Throws InputError on bad constants, a non-finite time, a negative or non-finite weight, or a
+  /// non-finite field or measurement of a sample with weight > 0 (a weight-0 sample's values are
+  /// ignored and may be NaN).
+  MagnetometerBatchResidual(const Samples& samples, const MagnetometerChainConstants& constants)
+      : samples_(samples), constants_(constants) {
+    constants_.Check(kOutput);
+    for (int i = 0; i < K; ++i) {
+      MagnetometerResidualSample& s = samples_[static_cast<std::size_t>(i)];
+      std::ostringstream where;
+      where << "magnetometer residual: sample " << i << " at t = " << s.t_s << " s: ";
+      if (!std::isfinite(s.t_s)) throw InputError(where.str() + "non-finite time");
+      if (!(s.weight >= 0.0 && std::isfinite(s.weight)))
+        throw InputError(where.str() + "weight must be finite and >= 0");
+      if (s.weight == 0.0) {
+        if (!s.measured.allFinite()) s.measured.setZero();
+        if (!s.field_NED_mG.allFinite()) s.field_NED_mG.setZero();
+      } else if (!s.measured.allFinite() || !s.field_NED_mG.allFinite()) {
+        throw InputError(where.str() + "non-finite measurement or field (give it weight 0 to exclude it)");
+      }
+    }
+  }
+
+  /// The diagonal noise model w_i / sigma_j of these samples (see the file comment).
+  static DiagonalNoise<3 * K> Noise(const Samples& samples, const MagnetometerChainConstants& constants) {
+    DiagonalNoise<3 * K> noise;
+    for (int i = 0; i < K; ++i)
+      for (int j = 0; j < 3; ++j)
+        noise.weights(3 * i + j) = samples[static_cast<std::size_t>(i)].weight / constants.sigma(j);
+    return noise;
+  }
+
+  /// The weighted cost function of these samples (Create(Noise(samples, constants), ...)).
+  static ceres::CostFunction* CreateWeighted(const Samples& samples,
+                                             const MagnetometerChainConstants& constants) {
+    return MagnetometerBatchResidual::Create(Noise(samples, constants), samples, constants);
+  }
+
+  /// Rot_x(angle)^T v [body], without forming the matrix.
+  template <typename T>
+  static Eigen::Matrix<T, 3, 1> RotXTransposeTimes(const T& angle_rad, const Eigen::Matrix<T, 3, 1>& v) {
+    using std::cos;
+    using std::sin;
+    const T c = cos(angle_rad), s = sin(angle_rad);
+    return Eigen::Matrix<T, 3, 1>(v(0), c * v(1) + s * v(2), c * v(2) - s * v(1));
+  }
+
+  /// Unweighted error [V] or [mG], 3K rows.
+  template <typename T>
+  bool operator()(const T* L_NED, const T* motion, const T* bias, const T* induced, const T* motor,
+                  T* error) const {
+    using Vec3 = Eigen::Matrix<T, 3, 1>;
+    using Mat3 = Eigen::Matrix<T, 3, 3>;
+    const ConingParams<T> coning = ConingFromBlocks(L_NED, motion, constants_.segment_t_ref_s);
+    // Once per batch: C_L^T, Rot_z(alpha)^T, the sensor gain A' = (I + Bmat) A, the motor line.
+    const Mat3 C_L_T = ConingReferenceFrame(coning.L_NED).transpose();
+    const Mat3 RotZ_T = coning_internal::RotZ(coning.half_cone_rad).transpose();
+    Mat3 gain = Mat3::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) gain(r, c) += induced[3 * r + c];
+    const Mat3 gain_axes = gain * constants_.axes_B.template cast<T>();
+    BiasDriftT<T> drift;
+    drift.c0_mG = Vec3(bias[0], bias[1], bias[2]);
+    drift.c1_mG_per_s = Vec3(bias[3], bias[4], bias[5]);
+    drift.c2_mG_per_s2 = Vec3(bias[6], bias[7], bias[8]);
+    drift.t_ref_s = constants_.bias_t_ref_s;
+    MotorInterferenceT<T> line;
+    line.amplitude_mG = Vec3(motor[0], motor[1], motor[2]);
+    line.phase_rad = Vec3(motor[3], motor[4], motor[5]);
+    line.frequency_hz = motor[6];
+    line.frequency_rate_hz_per_s = T(constants_.motor_frequency_rate_hz_per_s);
+    line.wobble_amplitude_hz = T(constants_.motor_wobble_amplitude_hz);
+    line.wobble_period_s = constants_.motor_wobble_period_s;
+    line.wobble_phase_rad = T(constants_.motor_wobble_phase_rad);
+    line.t_ref_s = constants_.motor_t_ref_s;
+
+    for (int i = 0; i < K; ++i) {
+      const MagnetometerResidualSample& s = samples_[static_cast<std::size_t>(i)];
+      const T dt = coning_internal::TimeSinceRef(coning, s.t_s);
+      const T phi = coning.precession_rate_rad_s * dt + coning.precession_phase_rad;
+      const T psi = coning.relative_spin_rate_rad_s * dt + coning.spin_phase_rad;
+      // b = R^T f = Rot_x(psi)^T Rot_z(alpha)^T Rot_x(phi)^T C_L^T f (the x rotations written out:
+      // Rot_x(a)^T v = (v0, c v1 + s v2, -s v1 + c v2); the test checks this against the model)
+      const Vec3 c_mG = C_L_T * s.field_NED_mG.template cast<T>();
+      const Vec3 z_mG = RotZ_T * RotXTransposeTimes<T>(phi, c_mG);
+      const Vec3 field_B_mG = RotXTransposeTimes<T>(psi, z_mG);
+      const T t_s(s.t_s);
+      const Vec3 m_mG = gain_axes * field_B_mG + BiasDriftMg(drift, t_s) + MotorInterferenceMg(line, t_s);
+      for (int j = 0; j < 3; ++j) {
+        if constexpr (kOutput == MagnetometerOutput::kVolts) {
+          error[3 * i + j] = (*constants_.curves)[static_cast<std::size_t>(j)].VoltsFromField(m_mG(j)) -
+                             T(s.measured(j));
+        } else {
+          error[3 * i + j] = m_mG(j) - T(s.measured(j));
+        }
+      }
+    }
+    return true;
+  }
+
+ private:
+  Samples samples_;
+  MagnetometerChainConstants constants_;
+};
+
+/// Raw telemetered volts through the vendor curves.
+template <int K>
+using MagnetometerVoltsResidual = MagnetometerBatchResidual<K, MagnetometerOutput::kVolts>;
+/// Calibrated field input [mG] (no vendor curve).
+template <int K>
+using MagnetometerFieldResidual = MagnetometerBatchResidual<K, MagnetometerOutput::kFieldMg>;
+
+}  // namespace spinaxis

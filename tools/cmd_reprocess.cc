@@ -1,0 +1,104 @@
+// \brief `spinaxis reprocess <bundle-dir | flight.yaml | experiment.yaml> --out DIR`: a whole
+// flight through the joint estimator.
+//
+// The input is a flight bundle folder; or a simulation experiment YAML (configs/sim/*.yaml),
+// simulated first with --seed; or a flight YAML whose telemetry is not beside it (the embedded
+// A09.209-1 flight: configs/a09_209_1.yaml), which is reprocessed on its embedded simulated
+// flight, the experiment sim/<same file name> beside it (configs/sim/a09_209_1.yaml).
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <yaml-cpp/yaml.h>
+
+#include "estimator/bundle.h"
+#include "estimator/joint_estimator.h"
+#include "estimator/simulator.h"
+#include "models/errors.h"
+#include "tools/commands.h"
+
+namespace spinaxis::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ReprocessOptions {
+  std::string input;
+  std::string out;
+  std::string method = "joint";
+  std::uint64_t seed = 1;
+  double t_begin_s = -1.0, t_end_s = -1.0;
+  bool no_readouts = false, no_angles = false, no_lunar_angles = false;
+};
+
+// The bundle to reprocess and where it came from.
+FlightBundle ResolveInput(const ReprocessOptions& o, std::string* origin) {
+  const fs::path in(o.input);
+  if (fs::is_directory(in)) {
+    *origin = "bundle " + o.input;
+    return LoadBundle(o.input);
+  }
+  if (!fs::exists(in)) throw InputError(o.input + ": no such bundle folder or YAML file");
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(o.input);
+  } catch (const YAML::Exception& e) {
+    throw InputError(o.input + ": not readable YAML: " + e.what());
+  }
+  fs::path experiment;
+  if (root.IsMap() && root["flight"] && root["flight"].IsScalar()) {
+    experiment = in;  // a simulation experiment
+  } else {
+    experiment = in.parent_path() / "sim" / in.filename();
+    if (!fs::exists(experiment)) {
+      throw InputError(o.input + ": a flight description without telemetry; give a bundle folder, "
+                       "or provide the embedded flight's experiment " + experiment.string());
+    }
+  }
+  *origin = "simulated from " + experiment.string() + " (seed " + std::to_string(o.seed) + ")";
+  SimulationResult sim = SimulateFile(experiment.string(), o.seed);
+  return sim.bundle;
+}
+
+int Run(const ReprocessOptions& o) {
+  if (o.method != "joint") {
+    throw InputError("--method " + o.method + ": only 'joint' is available in this version "
+                     "(the legacy pipeline of the report is being built)");
+  }
+  std::string origin;
+  const FlightBundle bundle = ResolveInput(o, &origin);
+  JointOptions jo;
+  jo.t_begin_s = o.t_begin_s;
+  jo.t_end_s = o.t_end_s;
+  jo.use_readout_times = !o.no_readouts;
+  jo.use_sensor_angles = !o.no_angles;
+  jo.use_lunar_angles = !o.no_lunar_angles;
+  const JointSolution sol = SolveJoint(bundle, jo);
+  WriteJointSolution(bundle, sol, jo, o.seed, o.out);
+  std::cout << "reprocessed " << bundle.config.name << " (" << origin << ") into " << o.out << "\n"
+            << JointSolutionText(sol);
+  return 0;
+}
+
+}  // namespace
+
+void AddReprocessCommand(CLI::App& app, Action* action) {
+  auto o = std::make_shared<ReprocessOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "reprocess", "reconstruct a flight's attitude (joint estimator) and write a solution folder");
+  cmd->add_option("input", o->input,
+                  "bundle folder, simulation experiment YAML, or flight YAML of the embedded flight")
+      ->required();
+  cmd->add_option("--out", o->out, "solution folder to write")->default_val("solution");
+  cmd->add_option("--method", o->method, "joint (legacy: not yet)")->default_val("joint");
+  cmd->add_option("--seed", o->seed, "seed when the input is simulated")->default_val(1);
+  cmd->add_option("--t-begin", o->t_begin_s, "fit window start [s] (default: the config's window)");
+  cmd->add_option("--t-end", o->t_end_s, "fit window end [s]");
+  cmd->add_flag("--no-readouts", o->no_readouts, "ignore the lunar readout times");
+  cmd->add_flag("--no-sensor-angles", o->no_angles, "ignore unsaturated lunar sensor angles");
+  cmd->add_flag("--no-lunar-angles", o->no_lunar_angles, "ignore lunar_angles.csv");
+  cmd->callback([action, o] { *action = [o] { return Run(*o); }; });
+}
+
+}  // namespace spinaxis::cli
