@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -47,6 +48,24 @@ class Environment {
   std::shared_ptr<const Trajectory> trajectory_;
   FieldAtEpoch field_;
   std::unique_ptr<MoonEphemeris> moon_;
+};
+
+/// The environment's field and Moon tabulated on a uniform grid over [t0, t1] and linearly
+/// interpolated: along a flight the field changes by < 1 mG/s and the Moon direction by
+/// < 1e-5 rad/s, so at a 0.05-0.5 s step the error is below 1e-3 mG and 1e-8 rad. Nodes past the
+/// trajectory's end repeat its last state; times outside [t0, t1] take the nearest end.
+class EnvironmentTable {
+ public:
+  /// step [s] > 0, t1 > t0 (the caller checks them). Throws InputError when env cannot be
+  /// evaluated at t0.
+  EnvironmentTable(const Environment& env, double t0, double t1, double step);
+  Eigen::Vector3d FieldN(double t) const;  ///< field, launcher NEU [mG]
+  Eigen::Vector3d MoonN(double t) const;   ///< unit Moon direction, launcher NEU
+
+ private:
+  Eigen::Vector3d Interp(const std::vector<Eigen::Vector3d>& v, double t) const;
+  double t0_ = 0.0, step_ = 1.0;
+  std::vector<Eigen::Vector3d> field_N_mG_, moon_N_;
 };
 
 /// The trajectory a config describes (ballistic, or its trajectory file). Throws InputError.

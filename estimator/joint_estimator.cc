@@ -15,6 +15,7 @@
 #include "estimator/environment.h"
 #include "estimator/joint_init.h"
 #include "estimator/preprocess.h"
+#include "estimator/signal.h"
 #include "estimator/version.h"
 #include "models/coning.h"
 #include "models/errors.h"
@@ -31,23 +32,6 @@ using Clock = std::chrono::steady_clock;
 
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
-}
-
-// Zero-phase low-pass FIR: Blackman-windowed sinc with unit DC gain.
-std::vector<double> LowPassKernel(double cutoff_hz, double rate_hz, int half) {
-  std::vector<double> k(2 * half + 1);
-  const double fc = cutoff_hz / rate_hz;  // cycles per sample
-  double sum = 0.0;
-  for (int i = -half; i <= half; ++i) {
-    const double x = 2.0 * kPi * fc * i;
-    const double sinc = i == 0 ? 2.0 * fc : std::sin(x) / (kPi * i);
-    const double n = (i + half) / static_cast<double>(2 * half);
-    const double w = 0.42 - 0.5 * std::cos(2 * kPi * n) + 0.08 * std::cos(4 * kPi * n);
-    k[i + half] = sinc * w;
-    sum += k[i + half];
-  }
-  for (double& v : k) v /= sum;
-  return k;
 }
 
 double Median(std::vector<double> v) {
@@ -246,7 +230,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   for (size_t i = 1; i < mag.size(); i += 97) dts.push_back(mag.t_s[i] - mag.t_s[i - 1]);
   const double dt = Median(dts);
   const int half = o.lowpass_half_taps;
-  const std::vector<double> kernel = LowPassKernel(o.lowpass_cutoff_hz, 1.0 / dt, half);
+  const std::vector<double> kernel = LowpassKernel(o.lowpass_cutoff_hz, 1.0 / dt, half);
   const size_t n = mag.size();
   std::vector<char> bad(n, 0);
   std::vector<std::vector<double>> clean(3);

@@ -1,6 +1,8 @@
 // \brief Initialisation of the joint estimator from the data alone (see joint_init.h).
 #include "estimator/joint_init.h"
 
+#include "estimator/signal.h"
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -26,23 +28,6 @@ std::string Num(double v) {
   return s.str();
 }
 
-/// Centred windowed-sinc (Blackman) low-pass kernel of 2 n + 1 taps, unit DC gain.
-std::vector<double> LowpassKernel(double cutoff_hz, double sample_rate_hz, int half_taps) {
-  std::vector<double> h(2 * half_taps + 1);
-  const double fc = cutoff_hz / sample_rate_hz;  // cycles per sample
-  double sum = 0.0;
-  for (int k = -half_taps; k <= half_taps; ++k) {
-    const double x = 2.0 * fc * k;
-    const double sinc = k == 0 ? 1.0 : std::sin(kPi * x) / (kPi * x);
-    const double r = static_cast<double>(k + half_taps) / (2.0 * half_taps);
-    const double w = 0.42 - 0.5 * std::cos(2.0 * kPi * r) + 0.08 * std::cos(4.0 * kPi * r);
-    h[k + half_taps] = 2.0 * fc * sinc * w;
-    sum += h[k + half_taps];
-  }
-  for (double& v : h) v /= sum;
-  return h;
-}
-
 /// Filter by sample index; near the ends the kernel is truncated and renormalised.
 std::vector<double> ApplyKernel(const std::vector<double>& x, const std::vector<double>& h) {
   const int n = static_cast<int>(x.size()), half = static_cast<int>(h.size() / 2);
@@ -58,34 +43,6 @@ std::vector<double> ApplyKernel(const std::vector<double>& x, const std::vector<
   }
   return y;
 }
-
-/// Linear interpolation table of the environment over [t0, t1].
-class EnvironmentTable {
- public:
-  EnvironmentTable(const Environment& env, double t0, double t1, double step) {
-    const int n = std::max(2, static_cast<int>(std::ceil((t1 - t0) / step)) + 1);
-    t0_ = t0;
-    dt_ = (t1 - t0) / (n - 1);
-    for (int i = 0; i < n; ++i) {
-      const EnvironmentSample s = env.At(t0 + i * dt_);
-      field_N_mG_.push_back(s.field_N_mG);
-      moon_N_.push_back(s.moon_N);
-    }
-  }
-  Eigen::Vector3d FieldN(double t) const { return Interp(field_N_mG_, t); }
-  Eigen::Vector3d MoonN(double t) const { return Interp(moon_N_, t).normalized(); }
-
- private:
-  Eigen::Vector3d Interp(const std::vector<Eigen::Vector3d>& v, double t) const {
-    double x = (t - t0_) / dt_;
-    x = std::clamp(x, 0.0, static_cast<double>(v.size() - 1));
-    const size_t i = std::min(static_cast<size_t>(x), v.size() - 2);
-    const double f = x - static_cast<double>(i);
-    return (1.0 - f) * v[i] + f * v[i + 1];
-  }
-  double t0_ = 0.0, dt_ = 1.0;
-  std::vector<Eigen::Vector3d> field_N_mG_, moon_N_;
-};
 
 /// Plain unwrap by consecutive differences.
 std::vector<double> UnwrapSimple(const std::vector<double>& wrapped) {

@@ -61,36 +61,6 @@ std::string Num(double v) {
   return s.str();
 }
 
-// ---- Environment table: field and Moon every kEnvStep s, linearly interpolated. ----
-// Field changes < 1 mG/s and the Moon direction < 1e-5 rad/s along the flight: the linear
-// interpolation error at 0.05 s is below 1e-5 mG and 1e-10 rad.
-class EnvironmentTable {
- public:
-  EnvironmentTable(const Environment& env, double t0, double t1, double step) : t0_(t0), step_(step) {
-    const auto n = static_cast<std::size_t>(std::ceil((t1 - t0) / step)) + 1;
-    for (std::size_t k = 0; k < n; ++k) {
-      const double t = std::min(t0 + static_cast<double>(k) * step, env.trajectory().EndTime());
-      const EnvironmentSample s = env.At(t);
-      field_N_mG_.push_back(s.field_N_mG);
-      moon_N_.push_back(s.moon_N);
-    }
-  }
-  Eigen::Vector3d FieldN(double t) const { return Interp(field_N_mG_, t); }
-  Eigen::Vector3d MoonN(double t) const { return Interp(moon_N_, t).normalized(); }
-
- private:
-  Eigen::Vector3d Interp(const std::vector<Eigen::Vector3d>& v, double t) const {
-    double x = (t - t0_) / step_;
-    x = std::clamp(x, 0.0, static_cast<double>(v.size() - 1));
-    auto k = static_cast<std::size_t>(x);
-    if (k >= v.size() - 1) k = v.size() - 2;
-    const double w = x - static_cast<double>(k);
-    return (1.0 - w) * v[k] + w * v[k + 1];
-  }
-  double t0_, step_;
-  std::vector<Eigen::Vector3d> field_N_mG_, moon_N_;
-};
-
 // ---- Truth attitudes. ----
 
 class ConingTruth final : public TruthAttitude {
