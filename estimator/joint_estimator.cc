@@ -52,6 +52,7 @@ struct Readout {
   Eigen::Vector3d moon_NED;
   double angle_rad = NAN;  // measured angle, NaN: time only
   double sigma_angle_rad = NAN;
+  double sigma_t_s = 0.0;  // time uncertainty of a photometer-derived angle [s]
 };
 
 // Everything a solve needs besides the blocks.
@@ -305,16 +306,9 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       r.t_s = la.t_s[k];
       r.moon_NED = NedFromNeu<double>(env.At(r.t_s).moon_N);
       r.angle_rad = la.angle_rad[k];
-      r.sigma_angle_rad = la.sigma_rad[k];  // inflated by the angle's rate below
-      r.sigma_angle_rad = std::hypot(la.sigma_rad[k], 0.0);
-      r.sigma_angle_rad = std::max(r.sigma_angle_rad, 1e-4);
+      r.sigma_angle_rad = la.sigma_rad[k];  // the time sigma is folded in once the motion is known
+      r.sigma_t_s = la.sigma_t_s[k];
       data.angles.push_back(r);
-      // sigma_t is folded in once the motion is known (below).
-      data.angles.back().angle_rad = la.angle_rad[k];
-      data.angles.back().sigma_angle_rad = la.sigma_rad[k];
-      data.angles.back().t_s = la.t_s[k];
-      data.angles.back().moon_NED = r.moon_NED;
-      (void)la.sigma_t_s[k];
     }
   }
 
@@ -392,26 +386,20 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     data.readout_sigma_g =
         std::max(std::sqrt(g2 / data.readouts.size()), 0.25 * data.readout_sigma_g);
   }
-  // Photometer-derived angles: fold the time uncertainty in through the angle's rate.
-  if (bundle.lunar_angles) {
+  // Photometer-derived angles: fold the time uncertainty in through the angle's slow
+  // (precession) rate, differenced over one spin period so that the spin's own modulation of an
+  // out-of-plane Moon does not enter.
+  {
     const ConingParams<double> cp =
         ConingFromBlocks(best.seg.L_NED.data(), best.seg.motion.data(), best.seg.t_ref_s);
-    size_t j = 0;
-    for (size_t k = 0; k < bundle.lunar_angles->size() && j < data.angles.size(); ++k) {
-      if (bundle.lunar_angles->t_s[k] != data.angles[j].t_s) continue;
+    const double spin_period = 2 * kPi / std::max(std::abs(best.seg.motion[2]), 1e-3);
+    for (Readout& r : data.angles) {
       auto angle_at = [&](double t) {
-        const Eigen::Matrix3d R = RotationNedFromBody(cp, t);
-        const Eigen::Vector3d moon_B = R.transpose() * data.angles[j].moon_NED;
+        const Eigen::Vector3d moon_B = RotationNedFromBody(cp, t).transpose() * r.moon_NED;
         return LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0], moon_B).angle_rad;
       };
-      // The angle's slow (precession) rate: difference over one spin period, so the spin's own
-      // modulation of an out-of-plane Moon does not enter.
-      const double spin_period = 2 * kPi / std::max(std::abs(best.seg.motion[2]), 1e-3);
-      const double rate = (angle_at(data.angles[j].t_s + spin_period) - angle_at(data.angles[j].t_s)) /
-                          spin_period;
-      data.angles[j].sigma_angle_rad = std::hypot(bundle.lunar_angles->sigma_rad[k],
-                                                  rate * bundle.lunar_angles->sigma_t_s[k]);
-      ++j;
+      const double rate = (angle_at(r.t_s + spin_period) - angle_at(r.t_s)) / spin_period;
+      r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
     }
   }
   ceres::Problem final_problem;
@@ -664,9 +652,11 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
 std::string JointSolutionText(const JointSolution& s) {
   std::ostringstream out;
   char buf[256];
-  std::snprintf(buf, sizeof buf, "joint solution over %.1f-%.1f s (%s, %d of %d hypotheses tried)\n",
-                s.t_begin_s, s.t_end_s, s.converged ? "converged" : "NOT converged",
-                s.hypotheses_tried, s.hypotheses_tried);
+  std::snprintf(buf, sizeof buf,
+                "joint solution over %.1f-%.1f s (%s after %d iterations; best of %d initial "
+                "hypotheses: %s)\n",
+                s.t_begin_s, s.t_end_s, s.converged ? "converged" : "NOT converged", s.iterations,
+                s.hypotheses_tried, s.hypothesis.c_str());
   out << buf;
   for (const EstimatedParameter& p : s.parameters) {
     if (p.name.rfind("induced", 0) == 0 || p.name.rfind("bias.c1", 0) == 0 ||
