@@ -24,4 +24,7 @@ void AddEvalCommand(CLI::App& app, Action* action);
 /// Register `spinaxis reprocess <input> --out DIR`.
 void AddReprocessCommand(CLI::App& app, Action* action);
 
+/// Register `spinaxis fit fourier|poly|linear --csv FILE --t COL --y COL` (report 1.3.2-1.3.3).
+void AddFitCommand(CLI::App& app, Action* action);
+
 }  // namespace spinaxis::cli

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   spinaxis::cli::AddEnvCommands(app, &action);
   spinaxis::cli::AddCheckCommand(app, &action);
   spinaxis::cli::AddEvalCommand(app, &action);
+  spinaxis::cli::AddFitCommand(app, &action);
   spinaxis::cli::AddReprocessCommand(app, &action);
   spinaxis::cli::AddSimulateCommand(app, &action);
   try {

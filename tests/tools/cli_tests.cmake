@@ -84,3 +84,26 @@ set_tests_properties(tools/cli.eval_a09_window PROPERTIES FIXTURES_REQUIRED "rep
 spinaxis_cli_test(reprocess_missing_input 1 "no_such_bundle" reprocess tests/data/no_such_bundle --out ${CMAKE_BINARY_DIR}/cli_none)
 spinaxis_cli_test(reprocess_bad_method 1 "legacy" reprocess configs/a09_209_1.yaml --method legacy --out ${CMAKE_BINARY_DIR}/cli_none)
 spinaxis_cli_test(eval_missing 1 "attitude\\.csv|truth\\.csv|flight\\.yaml" eval --truth tests/data/no_such --solution tests/data/no_such)
+
+# fit: the report's refinement fits (1.3.2-1.3.3) on a 200-row A18.006-4 pitch fixture
+# (Eq. 1.3-2 with the report's coefficients, w = 2 pi / 13.7273, Gaussian noise 0.05 deg, 1 s step).
+spinaxis_cli_test(fit_fourier_json 0 "\"omega\": 0\\.45[0-9]+.*\"rms\": 0\\.0[45][0-9]*.*\"stderr\""
+                  fit fourier --csv tests/data/fit/pitch.csv --t t --y pitch --json)
+spinaxis_cli_test(fit_fourier_text 0 "omega = 0\\.45[0-9]+ \\+- .*Fourier fit preferred"
+                  fit fourier --csv tests/data/fit/pitch.csv --t t --y pitch --omega 0.46 --from 80 --to 279)
+spinaxis_cli_test(fit_linear 0 "B = -0\\.00[0-9]+ \\+- .*rho \\(1\\.3\\.3\\.2\\) = -0\\.[0-9]+"
+                  fit linear --csv tests/data/fit/pitch.csv --t t --y pitch --omega 0.4577)
+spinaxis_cli_test(fit_poly_json 0 "\"min_rms_degree\": 6.*\"bic_degree\": 1"
+                  fit poly --csv tests/data/fit/pitch.csv --t t --y pitch --max-degree 6 --json)
+add_test(NAME tools/cli.fit_poly_out
+         COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:spinaxis>
+                 "-DARGS=fit|poly|--csv|tests/data/fit/pitch.csv|--t|t|--y|pitch|--max-degree|4|--out|${CMAKE_BINARY_DIR}/cli_fit_poly.csv"
+                 -DEXPECT_RC=0 "-DEXPECT_REGEX=written to" -DWORKDIR=${SPINAXIS_SOURCE_DIR}
+                 -DEXPECT_FILE=${CMAKE_BINARY_DIR}/cli_fit_poly.csv
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/tools/run_cli.cmake)
+spinaxis_cli_test(fit_missing_column 1 "missing required column 'nope'"
+                  fit fourier --csv tests/data/fit/pitch.csv --t t --y nope)
+spinaxis_cli_test(fit_missing_file 1 "no_such\\.csv" fit linear --csv tests/data/fit/no_such.csv --t t --y pitch)
+spinaxis_cli_test(fit_empty_window 1 "no rows" fit poly --csv tests/data/fit/pitch.csv --t t --y pitch --from 500)
+spinaxis_cli_test(fit_bad_kind 2 "cubic" fit cubic --csv tests/data/fit/pitch.csv --t t --y pitch)
+spinaxis_cli_test(fit_bad_degree 2 "--max-degree" fit poly --csv tests/data/fit/pitch.csv --t t --y pitch --max-degree 21)
