@@ -266,8 +266,9 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   auto curves = std::make_shared<std::array<VendorCurve, 3>>(std::array<VendorCurve, 3>{curve, curve, curve});
   data.constants.curves = curves;
   size_t first = static_cast<size_t>(std::lower_bound(mag.t_s.begin(), mag.t_s.end(), t0) - mag.t_s.begin());
-  first = std::max(first, static_cast<size_t>(half));
-  for (size_t i = first; i + half < n && mag.t_s[i] <= t1; i += static_cast<size_t>(o.decimation)) {
+  first = std::max(first, static_cast<size_t>(std::max(half, 2)));  // the despike window is +-2
+  for (size_t i = first; i + std::max(half, 2) < n && mag.t_s[i] <= t1;
+       i += static_cast<size_t>(o.decimation)) {
     FitSample fs;
     fs.s.t_s = mag.t_s[i];
     // Uniform spacing across the kernel support (no dropout inside it) and no flagged neighbour.
