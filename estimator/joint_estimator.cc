@@ -16,6 +16,7 @@
 #include "estimator/joint_init.h"
 #include "estimator/preprocess.h"
 #include "estimator/signal.h"
+#include "estimator/solution_output.h"
 #include "estimator/version.h"
 #include "models/coning.h"
 #include "models/errors.h"
@@ -564,36 +565,7 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
   const FlightConfig& config = bundle.config;
   WriteAttitudeCsv((fs::path(out_dir) / kAttitudeCsvName).string(), sol.attitude);
 
-  // angles.csv
-  std::shared_ptr<const Trajectory> trajectory =
-      bundle.trajectory ? std::make_shared<TabulatedTrajectory>(config.site, *bundle.trajectory)
-                        : MakeTrajectory(config);
-  const Environment env(config, trajectory);
-  std::vector<std::string> header = {"t", "lunar_pitch_deg", "magnetic_pitch_deg",
-                                     "lunar_sensor_angle_deg", "aoa_axis_deg"};
-  for (const NamedMounting& p : config.instruments.probes) header.push_back("aoa_" + p.name + "_deg");
-  std::vector<std::vector<double>> cols(header.size());
-  for (const SolutionAttitudeRow& row : sol.attitude.rows) {
-    const double t = row.attitude.t_s;
-    const EnvironmentSample e = env.At(t);
-    const Eigen::Matrix3d R = row.attitude.q_NED_B.toRotationMatrix();
-    const Eigen::Vector3d axis = AxisN(R);
-    const Eigen::Vector3d v_hat = e.state.velocity_N_mps.normalized();
-    auto angle = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-      return RadToDeg(std::acos(std::clamp(a.dot(b), -1.0, 1.0)));
-    };
-    const double lunar_pitch = angle(axis, e.moon_N);
-    cols[0].push_back(t);
-    cols[1].push_back(lunar_pitch);
-    cols[2].push_back(angle(axis, e.field_N_mG.normalized()));
-    cols[3].push_back(90.0 - lunar_pitch);
-    cols[4].push_back(angle(axis, v_hat));
-    for (size_t p = 0; p < config.instruments.probes.size(); ++p) {
-      cols[5 + p].push_back(
-          angle(NeuFromBody(R, config.instruments.probes[p].mounting.AxisB()), v_hat));
-    }
-  }
-  WriteCsvAtomic((fs::path(out_dir) / "angles.csv").string(), header, cols);
+  WriteSolutionAngles(bundle, sol.attitude, (fs::path(out_dir) / kAnglesCsvName).string());
 
   // summary.json
   JsonValue summary = SummaryProvenance(config, seed);

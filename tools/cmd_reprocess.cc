@@ -14,6 +14,7 @@
 
 #include "estimator/bundle.h"
 #include "estimator/joint_estimator.h"
+#include "estimator/legacy_method.h"
 #include "estimator/simulator.h"
 #include "models/errors.h"
 #include "tools/commands.h"
@@ -62,12 +63,22 @@ FlightBundle ResolveInput(const ReprocessOptions& o, std::string* origin) {
 }
 
 int Run(const ReprocessOptions& o) {
-  if (o.method != "joint") {
-    throw InputError("--method " + o.method + ": only 'joint' is available in this version "
-                     "(the legacy pipeline of the report is being built)");
+  if (o.method != "joint" && o.method != "legacy") {
+    throw InputError("--method " + o.method + ": expected joint or legacy");
   }
   std::string origin;
   const FlightBundle bundle = ResolveInput(o, &origin);
+  if (o.method == "legacy") {
+    LegacyOptions lo;
+    lo.t_begin_s = o.t_begin_s;
+    lo.t_end_s = o.t_end_s;
+    const LegacySolution sol = SolveLegacy(bundle, lo);
+    WriteLegacySolution(bundle, sol, lo, o.seed, o.out);
+    std::cout << "reprocessed " << bundle.config.name << " (" << origin << ") with the report's "
+              << "method into " << o.out << "\n"
+              << LegacySolutionText(sol);
+    return 0;
+  }
   JointOptions jo;
   jo.t_begin_s = o.t_begin_s;
   jo.t_end_s = o.t_end_s;
@@ -91,7 +102,7 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "bundle folder, simulation experiment YAML, or flight YAML of the embedded flight")
       ->required();
   cmd->add_option("--out", o->out, "solution folder to write")->default_val("solution");
-  cmd->add_option("--method", o->method, "joint (legacy: not yet)")->default_val("joint");
+  cmd->add_option("--method", o->method, "joint (the factor graph) or legacy (the report's stepwise method)")->default_val("joint");
   cmd->add_option("--seed", o->seed, "seed when the input is simulated")->default_val(1);
   cmd->add_option("--t-begin", o->t_begin_s, "fit window start [s] (default: the config's window)");
   cmd->add_option("--t-end", o->t_end_s, "fit window end [s]");

@@ -27,4 +27,10 @@ void AddReprocessCommand(CLI::App& app, Action* action);
 /// Register `spinaxis fit fourier|poly|linear --csv FILE --t COL --y COL` (report 1.3.2-1.3.3).
 void AddFitCommand(CLI::App& app, Action* action);
 
+/// Register `spinaxis gyro <flight.yaml | bundle-dir> --out DIR` (report section 1).
+void AddGyroCommand(CLI::App& app, Action* action);
+
+/// Register `spinaxis sweep STUDY.yaml --out DIR` and `spinaxis sweep merge DIR... --out DIR`.
+void AddSweepCommand(CLI::App& app, Action* action);
+
 }  // namespace spinaxis::cli

@@ -17,8 +17,10 @@ int main(int argc, char** argv) {
   spinaxis::cli::AddCheckCommand(app, &action);
   spinaxis::cli::AddEvalCommand(app, &action);
   spinaxis::cli::AddFitCommand(app, &action);
+  spinaxis::cli::AddGyroCommand(app, &action);
   spinaxis::cli::AddReprocessCommand(app, &action);
   spinaxis::cli::AddSimulateCommand(app, &action);
+  spinaxis::cli::AddSweepCommand(app, &action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
