@@ -23,6 +23,11 @@ foreach(module models problems estimator tools)
 endforeach()
 
 # Command-line tests (real inputs, and inputs that must fail) live in tests/tools/cli_tests.cmake.
+# Further groups (one file per command family) in tests/tools/*_cli_tests.cmake use its function.
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_tests.cmake")
   include("${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_tests.cmake")
+  file(GLOB SPINAXIS_CLI_GROUPS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tools/*_cli_tests.cmake")
+  foreach(group ${SPINAXIS_CLI_GROUPS})
+    include("${group}")
+  endforeach()
 endif()
