@@ -21,6 +21,7 @@
 #include "models/coning.h"
 #include "models/errors.h"
 #include "models/lunar_sensor.h"
+#include "problems/continuity_residual.h"
 #include "problems/lunar_residuals.h"
 #include "problems/magnetometer_residual.h"
 #include "problems/prior_residuals.h"
@@ -67,57 +68,138 @@ struct FitData {
   size_t rejected = 0;
 };
 
+// One piece of the piecewise coning model: a torque-free closed form over [t_begin, t_end).
 struct Blocks {
-  SegmentBlocks seg;
+  std::vector<SegmentBlocks> pieces;  // in time order, contiguous
   CalibrationBlocks cal;
 };
 
-// Build the Ceres problem over `blocks` using every `stride`-th magnetometer batch.
-void BuildProblem(const FitData& data, const JointOptions& o, const FlightConfig& config,
-                  int stride, Blocks* b, ceres::Problem* problem) {
-  MagnetometerChainConstants constants = data.constants;
-  constants.segment_t_ref_s = b->seg.t_ref_s;
-  constants.bias_t_ref_s = b->cal.bias_t_ref_s;
-  constants.motor_t_ref_s = b->cal.motor_t_ref_s;
-  const size_t nbatch = data.mag.size() / kBatch;
-  for (size_t k = 0; k < nbatch; k += static_cast<size_t>(stride)) {
-    std::array<MagnetometerResidualSample, kBatch> batch;
-    bool any = false;
-    for (int i = 0; i < kBatch; ++i) {
-      batch[i] = data.mag[k * kBatch + i].s;
-      any = any || batch[i].weight > 0.0;
+// Index ranges of the data of each piece.
+struct PieceData {
+  size_t mag_begin = 0, mag_end = 0;  // data.mag
+  std::vector<size_t> readouts, angles;
+};
+
+std::vector<PieceData> AssignData(const FitData& data, const std::vector<SegmentBlocks>& pieces) {
+  std::vector<PieceData> out(pieces.size());
+  auto piece_of = [&](double t) {
+    size_t k = 0;
+    while (k + 1 < pieces.size() && t >= pieces[k + 1].t_begin_s) ++k;
+    return k;
+  };
+  for (size_t k = 0; k < pieces.size(); ++k) {
+    auto lo = std::lower_bound(data.mag.begin(), data.mag.end(), pieces[k].t_begin_s,
+                               [](const FitSample& f, double t) { return f.s.t_s < t; });
+    auto hi = k + 1 < pieces.size()
+                  ? std::lower_bound(data.mag.begin(), data.mag.end(), pieces[k + 1].t_begin_s,
+                                     [](const FitSample& f, double t) { return f.s.t_s < t; })
+                  : data.mag.end();
+    out[k].mag_begin = static_cast<size_t>(lo - data.mag.begin());
+    out[k].mag_end = static_cast<size_t>(hi - data.mag.begin());
+  }
+  for (size_t i = 0; i < data.readouts.size(); ++i) out[piece_of(data.readouts[i].t_s)].readouts.push_back(i);
+  for (size_t i = 0; i < data.angles.size(); ++i) out[piece_of(data.angles[i].t_s)].angles.push_back(i);
+  return out;
+}
+
+// Which parts of the model a problem holds.
+struct ProblemScope {
+  std::vector<char> piece_data;   // add the data residuals of piece k
+  std::vector<char> piece_join;   // piece k takes part in the joins (without its data)
+  std::vector<char> piece_free;   // piece k's blocks are variables (else constant if present)
+  bool calibration_free = true;
+  int stride = 1;                 // every stride-th magnetometer batch
+};
+
+// Build the Ceres problem (see ProblemScope). Continuity and drift residuals join consecutive
+// pieces of which at least one is free and both are in the problem.
+void BuildProblem(const FitData& data, const std::vector<PieceData>& assign, const JointOptions& o,
+                  const FlightConfig& config, const ProblemScope& scope, Blocks* b,
+                  ceres::Problem* problem) {
+  const size_t np = b->pieces.size();
+  std::vector<char> present(np, 0);
+  for (size_t k = 0; k < np; ++k) present[k] = scope.piece_data[k] || scope.piece_join[k];
+  for (size_t k = 0; k < np; ++k) {
+    if (!scope.piece_data[k]) continue;
+    SegmentBlocks& seg = b->pieces[k];
+    MagnetometerChainConstants constants = data.constants;
+    constants.segment_t_ref_s = seg.t_ref_s;
+    constants.bias_t_ref_s = b->cal.bias_t_ref_s;
+    constants.motor_t_ref_s = b->cal.motor_t_ref_s;
+    const PieceData& pd = assign[k];
+    size_t batch_index = 0;
+    for (size_t i0 = pd.mag_begin; i0 < pd.mag_end; i0 += kBatch, ++batch_index) {
+      if (batch_index % static_cast<size_t>(scope.stride) != 0) continue;
+      std::array<MagnetometerResidualSample, kBatch> batch;
+      bool any = false;
+      for (int i = 0; i < kBatch; ++i) {
+        if (i0 + i < pd.mag_end) {
+          batch[i] = data.mag[i0 + i].s;
+        } else {  // padding inside the piece: a weight-0 copy
+          batch[i] = data.mag[pd.mag_end - 1].s;
+          batch[i].weight = 0.0;
+        }
+        any = any || batch[i].weight > 0.0;
+      }
+      if (!any) continue;
+      // Robust per batch (3 kBatch rows): quadratic up to 3 sigma RMS per row, so that a piece
+      // the model cannot follow does not drag the shared calibration and its neighbours.
+      problem->AddResidualBlock(
+          MagnetometerBatchResidual<kBatch>::CreateWeighted(batch, constants),
+          new ceres::HuberLoss(3.0 * std::sqrt(3.0 * kBatch)), seg.L_NED.data(), seg.motion.data(), b->cal.bias.data(), b->cal.induced.data(),
+          b->cal.motor.data());
     }
-    if (!any) continue;
+    for (size_t ri : pd.readouts) {
+      const Readout& r = data.readouts[ri];
+      if (o.use_readout_times) {
+        problem->AddResidualBlock(
+            LunarReadoutResidual::Create(DiagonalNoise<1>::FromSigma(data.readout_sigma_g), r.t_s,
+                                         r.moon_NED, data.lunar_lambda_rad, seg.t_ref_s),
+            new ceres::HuberLoss(3.0), seg.L_NED.data(), seg.motion.data(), b->cal.clock.data(),
+            b->cal.lunar_mu.data());
+      }
+      if (o.use_sensor_angles && std::isfinite(r.angle_rad)) {
+        problem->AddResidualBlock(
+            LunarAngleResidual::Create(DiagonalNoise<1>::FromSigma(r.sigma_angle_rad), r.t_s,
+                                       r.angle_rad, r.moon_NED, data.lunar_lambda_rad, seg.t_ref_s),
+            new ceres::HuberLoss(3.0), seg.L_NED.data(), seg.motion.data(), b->cal.clock.data(),
+            b->cal.lunar_mu.data());
+      }
+    }
+    if (o.use_lunar_angles) {
+      for (size_t ai : pd.angles) {
+        const Readout& r = data.angles[ai];
+        problem->AddResidualBlock(
+            LunarAngleResidual::Create(DiagonalNoise<1>::FromSigma(r.sigma_angle_rad), r.t_s,
+                                       r.angle_rad, r.moon_NED, data.lunar_lambda_rad, seg.t_ref_s),
+            new ceres::HuberLoss(3.0), seg.L_NED.data(), seg.motion.data(), b->cal.clock.data(),
+            b->cal.lunar_mu.data());
+      }
+    }
+  }
+  // Joins between consecutive pieces: attitude continuity and the drift prior.
+  const ConingDriftResidual::Densities densities{o.drift_L_sigma_rad_per_sqrt_s,
+                                                 o.drift_half_cone_sigma_rad_per_sqrt_s,
+                                                 o.drift_rate_sigma_rad_s_per_sqrt_s};
+  for (size_t k = 0; k + 1 < np; ++k) {
+    if (!(present[k] && present[k + 1])) continue;
+    if (!(scope.piece_free[k] || scope.piece_free[k + 1])) continue;
+    SegmentBlocks& a = b->pieces[k];
+    SegmentBlocks& c = b->pieces[k + 1];
     problem->AddResidualBlock(
-        MagnetometerBatchResidual<kBatch>::CreateWeighted(batch, constants), nullptr,
-        b->seg.L_NED.data(), b->seg.motion.data(), b->cal.bias.data(), b->cal.induced.data(),
-        b->cal.motor.data());
+        AttitudeContinuityResidual::Create(a.t_end_s, a.t_ref_s, c.t_ref_s,
+                                           DegToRad(o.continuity_sigma_deg)),
+        nullptr, a.L_NED.data(), a.motion.data(), c.L_NED.data(), c.motion.data());
+    const double dt = 0.5 * ((a.t_end_s - a.t_begin_s) + (c.t_end_s - c.t_begin_s));
+    problem->AddResidualBlock(ConingDriftResidual::Create(dt, densities), nullptr, a.L_NED.data(),
+                              a.motion.data(), c.L_NED.data(), c.motion.data());
   }
-  for (const Readout& r : data.readouts) {
-    if (o.use_readout_times) {
-      problem->AddResidualBlock(
-          LunarReadoutResidual::Create(DiagonalNoise<1>::FromSigma(data.readout_sigma_g), r.t_s,
-                                       r.moon_NED, data.lunar_lambda_rad, b->seg.t_ref_s),
-          new ceres::HuberLoss(3.0), b->seg.L_NED.data(), b->seg.motion.data(),
-          b->cal.clock.data(), b->cal.lunar_mu.data());
-    }
-    if (o.use_sensor_angles && std::isfinite(r.angle_rad)) {
-      problem->AddResidualBlock(
-          LunarAngleResidual::Create(DiagonalNoise<1>::FromSigma(r.sigma_angle_rad), r.t_s,
-                                     r.angle_rad, r.moon_NED, data.lunar_lambda_rad,
-                                     b->seg.t_ref_s),
-          new ceres::HuberLoss(3.0), b->seg.L_NED.data(), b->seg.motion.data(),
-          b->cal.clock.data(), b->cal.lunar_mu.data());
-    }
-  }
-  if (o.use_lunar_angles) {
-    for (const Readout& r : data.angles) {
-      problem->AddResidualBlock(
-          LunarAngleResidual::Create(DiagonalNoise<1>::FromSigma(r.sigma_angle_rad), r.t_s,
-                                     r.angle_rad, r.moon_NED, data.lunar_lambda_rad,
-                                     b->seg.t_ref_s),
-          new ceres::HuberLoss(3.0), b->seg.L_NED.data(), b->seg.motion.data(),
-          b->cal.clock.data(), b->cal.lunar_mu.data());
+  for (size_t k = 0; k < np; ++k) {
+    if (!present[k] || !problem->HasParameterBlock(b->pieces[k].L_NED.data())) continue;
+    problem->SetManifold(b->pieces[k].L_NED.data(), new ceres::SphereManifold<3>());
+    if (!scope.piece_free[k]) {
+      problem->SetParameterBlockConstant(b->pieces[k].L_NED.data());
+      problem->SetParameterBlockConstant(b->pieces[k].motion.data());
     }
   }
   // Priors on weakly observable calibration terms (file comment of joint_estimator.h).
@@ -128,13 +210,15 @@ void BuildProblem(const FitData& data, const JointOptions& o, const FlightConfig
     bias_sigma(3 + i) = o.bias_rate_prior_sigma_mG_per_s;
     bias_sigma(6 + i) = o.bias_accel_prior_sigma_mG_per_s2;
   }
-  problem->AddResidualBlock(GaussianPrior<9>::CreateDiagonal(bias_mean, bias_sigma), nullptr,
-                            b->cal.bias.data());
-  problem->AddResidualBlock(
-      GaussianPrior<9>::CreateDiagonal(Eigen::Matrix<double, 9, 1>::Zero(),
-                                       Eigen::Matrix<double, 9, 1>::Constant(o.induced_prior_sigma)),
-      nullptr, b->cal.induced.data());
-  if (problem->HasParameterBlock(b->cal.clock.data())) {
+  if (scope.calibration_free) {
+    problem->AddResidualBlock(GaussianPrior<9>::CreateDiagonal(bias_mean, bias_sigma), nullptr,
+                              b->cal.bias.data());
+    problem->AddResidualBlock(
+        GaussianPrior<9>::CreateDiagonal(Eigen::Matrix<double, 9, 1>::Zero(),
+                                         Eigen::Matrix<double, 9, 1>::Constant(o.induced_prior_sigma)),
+        nullptr, b->cal.induced.data());
+  }
+  if (problem->HasParameterBlock(b->cal.clock.data()) && scope.calibration_free) {
     problem->AddResidualBlock(
         GaussianPrior<1>::CreateDiagonal(Eigen::Matrix<double, 1, 1>::Zero(),
                                          Eigen::Matrix<double, 1, 1>(o.clock_prior_sigma_s)),
@@ -145,13 +229,17 @@ void BuildProblem(const FitData& data, const JointOptions& o, const FlightConfig
             Eigen::Matrix<double, 1, 1>(DegToRad(o.lunar_mu_prior_sigma_deg))),
         nullptr, b->cal.lunar_mu.data());
   }
-  problem->SetManifold(b->seg.L_NED.data(), new ceres::SphereManifold<3>());
-  problem->SetParameterBlockConstant(b->cal.motor.data());
+  if (!scope.calibration_free) {
+    for (double* blk : {b->cal.bias.data(), b->cal.induced.data(), b->cal.clock.data(),
+                        b->cal.lunar_mu.data()})
+      if (problem->HasParameterBlock(blk)) problem->SetParameterBlockConstant(blk);
+  }
+  if (problem->HasParameterBlock(b->cal.motor.data())) problem->SetParameterBlockConstant(b->cal.motor.data());
 }
 
-ceres::Solver::Summary RunSolver(ceres::Problem* problem, int max_iterations) {
+ceres::Solver::Summary RunSolver(ceres::Problem* problem, int max_iterations, bool sparse) {
   ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.linear_solver_type = sparse ? ceres::SPARSE_NORMAL_CHOLESKY : ceres::DENSE_NORMAL_CHOLESKY;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.initial_trust_region_radius = 1e6;
   so.max_num_iterations = max_iterations;
@@ -164,11 +252,15 @@ ceres::Solver::Summary RunSolver(ceres::Problem* problem, int max_iterations) {
   return summary;
 }
 
-// Names of the free tangent coordinates in covariance order.
-std::vector<std::string> FreeNames() {
-  std::vector<std::string> n = {"L.tangent_1", "L.tangent_2", "motion.half_cone_rad",
-                                "motion.precession_rate_rad_s", "motion.relative_spin_rate_rad_s",
-                                "motion.precession_phase_rad", "motion.spin_phase_rad"};
+// Names of the free tangent coordinates of one piece and of the calibration, in covariance order.
+const std::vector<std::string>& PieceNames() {
+  static const std::vector<std::string> n = {
+      "L.tangent_1", "L.tangent_2", "motion.half_cone_rad", "motion.precession_rate_rad_s",
+      "motion.relative_spin_rate_rad_s", "motion.precession_phase_rad", "motion.spin_phase_rad"};
+  return n;
+}
+std::vector<std::string> CalibrationNames() {
+  std::vector<std::string> n;
   const char* ax = "xyz";
   for (const char* k : {"c0", "c1", "c2"})
     for (int i = 0; i < 3; ++i) n.push_back(std::string("bias.") + k + "_" + ax[i]);
@@ -184,6 +276,118 @@ Eigen::Vector2d AxisTangentError(const Eigen::Vector3d& axis_N, const ElAz& ref)
   return {a.el_rad - ref.el_rad, std::cos(ref.el_rad) * WrapPi(a.az_rad - ref.az_rad)};
 }
 
+ConingParams<double> PieceConing(const SegmentBlocks& s) {
+  return ConingFromBlocks(s.L_NED.data(), s.motion.data(), s.t_ref_s);
+}
+
+// The piece holding time t (pieces contiguous, in time order).
+size_t PieceAt(const std::vector<SegmentBlocks>& pieces, double t) {
+  size_t k = 0;
+  while (k + 1 < pieces.size() && t >= pieces[k + 1].t_begin_s) ++k;
+  return k;
+}
+
+// The same motion re-expressed about another reference time (phases advanced).
+SegmentBlocks Continued(const SegmentBlocks& from, double t_begin, double t_end) {
+  SegmentBlocks s = from;
+  s.t_begin_s = t_begin;
+  s.t_end_s = t_end;
+  s.t_ref_s = 0.5 * (t_begin + t_end);
+  const double dt = s.t_ref_s - from.t_ref_s;
+  s.motion[3] = WrapPi(from.motion[3] + from.motion[1] * dt);
+  s.motion[4] = WrapPi(from.motion[4] + from.motion[2] * dt);
+  return s;
+}
+
+// Per-axis RMS of the unweighted magnetometer error [V] over the used samples of every piece,
+// evaluated through the residual functor itself (one model, one code path).
+Eigen::Vector3d MagResidualRms(const FitData& data, const std::vector<PieceData>& assign,
+                               const Blocks& b, int only_piece = -1) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  size_t count = 0;
+  for (size_t k = 0; k < b.pieces.size(); ++k) {
+    if (only_piece >= 0 && static_cast<int>(k) != only_piece) continue;
+    MagnetometerChainConstants c = data.constants;
+    c.segment_t_ref_s = b.pieces[k].t_ref_s;
+    c.bias_t_ref_s = b.cal.bias_t_ref_s;
+    c.motor_t_ref_s = b.cal.motor_t_ref_s;
+    for (size_t i0 = assign[k].mag_begin; i0 < assign[k].mag_end; i0 += kBatch) {
+      std::array<MagnetometerResidualSample, kBatch> batch;
+      for (int i = 0; i < kBatch; ++i) {
+        batch[i] = data.mag[std::min(i0 + i, assign[k].mag_end - 1)].s;
+        if (i0 + i >= assign[k].mag_end) batch[i].weight = 0.0;
+      }
+      const MagnetometerBatchResidual<kBatch> f(batch, c);
+      std::array<double, 3 * kBatch> e;
+      f(b.pieces[k].L_NED.data(), b.pieces[k].motion.data(), b.cal.bias.data(),
+        b.cal.induced.data(), b.cal.motor.data(), e.data());
+      for (int i = 0; i < kBatch; ++i) {
+        if (batch[i].weight == 0.0) continue;
+        for (int j = 0; j < 3; ++j) sum(j) += e[3 * i + j] * e[3 * i + j];
+        ++count;
+      }
+    }
+  }
+  return (sum / static_cast<double>(std::max<size_t>(count, 1))).cwiseSqrt();
+}
+
+
+// The pieces of the window cut at `cuts` (t0, boundaries..., t1): [anchor_t0, anchor_t1) one
+// piece, every other part of a segment cut into pieces of at most piece_s. *anchor: its index.
+std::vector<SegmentBlocks> PieceLayout(const std::vector<double>& cuts, double anchor_t0,
+                                       double anchor_t1, double piece_s, size_t* anchor) {
+  std::vector<double> edges = cuts;
+  edges.push_back(anchor_t0);
+  edges.push_back(anchor_t1);
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end(),
+                          [](double x, double y) { return std::abs(x - y) < 1e-9; }),
+              edges.end());
+  std::vector<SegmentBlocks> pieces;
+  for (size_t s = 0; s + 1 < edges.size(); ++s) {
+    const double len = edges[s + 1] - edges[s];
+    const bool is_anchor = std::abs(edges[s] - anchor_t0) < 1e-9;
+    const int count = is_anchor ? 1 : std::max(1, static_cast<int>(std::ceil(len / piece_s - 1e-9)));
+    for (int k = 0; k < count; ++k) {
+      SegmentBlocks p;
+      p.t_begin_s = edges[s] + len * k / count;
+      p.t_end_s = edges[s] + len * (k + 1) / count;
+      p.t_ref_s = 0.5 * (p.t_begin_s + p.t_end_s);
+      if (is_anchor) *anchor = pieces.size();
+      pieces.push_back(p);
+    }
+  }
+  return pieces;
+}
+
+// RMS over axes and samples of the magnetometer error of `piece` in [ta, tb), in units of the
+// per-axis sigma of data.constants [-]; NaN when no used sample lies there.
+double NormalisedMagRms(const FitData& data, const SegmentBlocks& piece, const CalibrationBlocks& cal,
+                        double ta, double tb) {
+  MagnetometerChainConstants c = data.constants;
+  c.segment_t_ref_s = piece.t_ref_s;
+  c.bias_t_ref_s = cal.bias_t_ref_s;
+  c.motor_t_ref_s = cal.motor_t_ref_s;
+  auto lo = std::lower_bound(data.mag.begin(), data.mag.end(), ta,
+                             [](const FitSample& f, double t) { return f.s.t_s < t; });
+  auto hi = std::lower_bound(data.mag.begin(), data.mag.end(), tb,
+                             [](const FitSample& f, double t) { return f.s.t_s < t; });
+  double sum = 0.0;
+  size_t count = 0;
+  std::array<MagnetometerResidualSample, 1> one;
+  for (auto it = lo; it != hi; ++it) {
+    if (it->s.weight == 0.0) continue;
+    one[0] = it->s;
+    const MagnetometerBatchResidual<1> f(one, c);
+    std::array<double, 3> e;
+    f(piece.L_NED.data(), piece.motion.data(), cal.bias.data(), cal.induced.data(), cal.motor.data(),
+      e.data());
+    for (int j = 0; j < 3; ++j) sum += std::pow(e[j] / c.sigma(j), 2);
+    count += 3;
+  }
+  return count == 0 ? NAN : std::sqrt(sum / static_cast<double>(count));
+}
+
 }  // namespace
 
 void JointOptions::Check() const {
@@ -195,6 +399,14 @@ void JointOptions::Check() const {
   if (!(readout_timing_sigma_s > 0.0)) fail("readout_timing_sigma_s must be > 0");
   if (!(sensor_angle_sigma_deg > 0.0)) fail("sensor_angle_sigma_deg must be > 0");
   if (hypotheses < 1) fail("hypotheses must be >= 1");
+  if (hypotheses_full < 1) fail("hypotheses_full must be >= 1");
+  if (!(drift_piece_s >= 0.5)) fail("drift_piece_s must be >= 0.5 s");
+  if (!(anchor_block_s >= 0.5)) fail("anchor_block_s must be >= 0.5 s");
+  if (!(anchor_trim_factor == 0.0 || anchor_trim_factor >= 1.0))
+    fail("anchor_trim_factor must be 0 (off) or >= 1");
+  if (!(drift_L_sigma_rad_per_sqrt_s > 0.0) || !(drift_half_cone_sigma_rad_per_sqrt_s > 0.0) ||
+      !(drift_rate_sigma_rad_s_per_sqrt_s > 0.0) || !(continuity_sigma_deg > 0.0))
+    fail("drift and continuity sigmas must be > 0");
   if (max_iterations < 1) fail("max_iterations must be >= 1");
   if (!(clock_prior_sigma_s > 0.0) || !(lunar_mu_prior_sigma_deg > 0.0) ||
       !(induced_prior_sigma > 0.0) || !(bias_rate_prior_sigma_mG_per_s > 0.0) ||
@@ -224,6 +436,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
                      std::to_string(t1) + "] s holds less than 5 s of magnetometer data");
   sol.t_begin_s = t0;
   sol.t_end_s = t1;
+  const EnvironmentTable env_table(env, std::max(t0 - 1.0, trajectory->StartTime()),
+                                   std::min(t1 + 1.0, trajectory->EndTime()), 0.05);
 
   // ---- Magnetometer preprocessing: validity, despiking, low-pass, decimation. ----
   const VendorCurve curve = VendorCurveFromConfig(config.magnetometer.vendor_calibration);
@@ -282,9 +496,9 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     fs.s.measured = filtered;
     fs.s.weight = (uniform && !near_bad) ? 1.0 : 0.0;
     if (fs.s.weight == 0.0) ++data.rejected;
-    const EnvironmentSample e = env.At(fs.s.t_s);
-    fs.s.field_NED_mG = NedFromNeu<double>(e.field_N_mG);
-    fs.field_norm_mG = e.field_N_mG.norm();
+    const Eigen::Vector3d field_N_mG = env_table.FieldN(fs.s.t_s);
+    fs.s.field_NED_mG = NedFromNeu<double>(field_N_mG);
+    fs.field_norm_mG = field_N_mG.norm();
     data.mag.push_back(fs);
   }
   if (data.mag.size() < 10 * kBatch) throw InputError("joint estimator: too few magnetometer samples in the window");
@@ -295,7 +509,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     if (t < t0 || t > t1) continue;
     Readout r;
     r.t_s = t;
-    r.moon_NED = NedFromNeu<double>(env.At(t).moon_N);
+    r.moon_NED = NedFromNeu<double>(env_table.MoonN(t));
     r.angle_rad = bundle.lunar_sensor.angle_rad[k];
     r.sigma_angle_rad = DegToRad(o.sensor_angle_sigma_deg);
     data.readouts.push_back(r);
@@ -306,7 +520,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       if (la.t_s[k] < t0 || la.t_s[k] > t1) continue;
       Readout r;
       r.t_s = la.t_s[k];
-      r.moon_NED = NedFromNeu<double>(env.At(r.t_s).moon_N);
+      r.moon_NED = NedFromNeu<double>(env_table.MoonN(r.t_s));
       r.angle_rad = la.angle_rad[k];
       r.sigma_angle_rad = la.sigma_rad[k];  // the time sigma is folded in once the motion is known
       r.sigma_t_s = la.sigma_t_s[k];
@@ -314,71 +528,156 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     }
   }
 
-  // ---- Initialisation and solves. ----
-  const JointInitResult init = InitialiseSegment(bundle, env, t0, t1);
+  // ---- Segmentation: the config's boundaries split the window into segments; the longest is
+  // the anchor (one torque-free piece); the others drift: pieces of at most drift_piece_s. ----
+  std::vector<double> cuts = {t0};
+  for (double b : config.segments.boundaries_s)
+    if (b > t0 + 1.0 && b < t1 - 1.0) cuts.push_back(b);
+  cuts.push_back(t1);
+  size_t anchor_segment = 0;
+  for (size_t s = 0; s + 1 < cuts.size(); ++s)
+    if (cuts[s + 1] - cuts[s] > cuts[anchor_segment + 1] - cuts[anchor_segment]) anchor_segment = s;
+  size_t anchor = 0;
+  std::vector<SegmentBlocks> pieces =
+      PieceLayout(cuts, cuts[anchor_segment], cuts[anchor_segment + 1], o.drift_piece_s, &anchor);
+  bool sparse = pieces.size() > 1;
+  std::vector<PieceData> assign = AssignData(data, pieces);
+
+  // ---- Initialisation of the anchor and its hypotheses (coarse solves rank them). ----
+  const SegmentBlocks anchor_piece = pieces[anchor];  // a copy: the layout may change
+  const JointInitResult init = InitialiseSegment(bundle, env, anchor_piece.t_begin_s, anchor_piece.t_end_s);
   if (init.hypotheses.empty()) throw ComputationError("joint estimator: no initial hypothesis");
   const auto t_solve = Clock::now();
-  double best_cost = INFINITY;
-  Blocks best;
-  ceres::Solver::Summary best_summary;
+  auto anchor_scope = [&](int stride) {
+    ProblemScope sc;
+    sc.piece_data.assign(pieces.size(), 0);
+    sc.piece_join.assign(pieces.size(), 0);
+    sc.piece_free.assign(pieces.size(), 0);
+    sc.piece_data[anchor] = sc.piece_free[anchor] = 1;
+    sc.stride = stride;
+    return sc;
+  };
+  struct Candidate {
+    Blocks b;
+    double coarse_cost = INFINITY;
+    std::string label;
+  };
+  std::vector<Candidate> candidates;
   const int tries = std::min<int>(o.hypotheses, static_cast<int>(init.hypotheses.size()));
   for (int h = 0; h < tries; ++h) {
-    Blocks b;
-    b.seg = init.hypotheses[h].segment;
-    b.cal = init.hypotheses[h].calibration;
-    b.cal.motor.fill(0.0);
-    b.cal.clock[0] = 0.0;
-    b.cal.lunar_mu[0] = config.instruments.lunar_sensor.mu_rad;
-    const double spin = std::abs(b.seg.motion[2]) + std::abs(b.seg.motion[1]);
+    Candidate c;
+    c.b.pieces = pieces;
+    SegmentBlocks seg = init.hypotheses[h].segment;
+    c.b.pieces[anchor] = Continued(seg, anchor_piece.t_begin_s, anchor_piece.t_end_s);
+    c.b.cal = init.hypotheses[h].calibration;
+    c.b.cal.motor.fill(0.0);
+    c.b.cal.clock[0] = 0.0;
+    c.b.cal.lunar_mu[0] = config.instruments.lunar_sensor.mu_rad;
+    c.label = init.hypotheses[h].label;
+    const SegmentBlocks& a = c.b.pieces[anchor];
+    const double spin = std::abs(a.motion[2]) + std::abs(a.motion[1]);
     data.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
-    {  // coarse: every 8th batch
-      ceres::Problem coarse;
-      BuildProblem(data, o, config, 8, &b, &coarse);
-      RunSolver(&coarse, o.max_iterations);
-    }
+    ceres::Problem coarse;
+    BuildProblem(data, assign, o, config, anchor_scope(8), &c.b, &coarse);
+    const ceres::Solver::Summary s = RunSolver(&coarse, o.max_iterations, false);
+    if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
+    candidates.push_back(std::move(c));
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Candidate& x, const Candidate& y) { return x.coarse_cost < y.coarse_cost; });
+  double best_cost = INFINITY;
+  Blocks best;
+  const int full_tries = std::min<int>(o.hypotheses_full, static_cast<int>(candidates.size()));
+  for (int h = 0; h < full_tries; ++h) {
+    if (!std::isfinite(candidates[h].coarse_cost)) continue;
+    Blocks b = candidates[h].b;
     ceres::Problem full;
-    BuildProblem(data, o, config, 1, &b, &full);
-    const ceres::Solver::Summary s = RunSolver(&full, o.max_iterations);
+    BuildProblem(data, assign, o, config, anchor_scope(1), &b, &full);
+    const ceres::Solver::Summary s = RunSolver(&full, o.max_iterations, false);
     if (s.IsSolutionUsable() && s.final_cost < best_cost) {
       best_cost = s.final_cost;
       best = b;
-      best_summary = s;
-      sol.hypothesis = init.hypotheses[h].label;
+      sol.hypothesis = candidates[h].label;
     }
   }
   sol.hypotheses_tried = tries;
   if (!std::isfinite(best_cost)) throw ComputationError("joint estimator: no usable solve");
 
-  // ---- Noise re-estimated from the residuals, final solve. ----
-  auto MagResidualRms = [&](const Blocks& b) {
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    size_t count = 0;
-    const ConingParams<double> cp = ConingFromBlocks(b.seg.L_NED.data(), b.seg.motion.data(), b.seg.t_ref_s);
-    MagnetometerChainConstants c = data.constants;
-    for (const FitSample& f : data.mag) {
-      if (f.s.weight == 0.0) continue;
-      const Eigen::Matrix3d R = RotationNedFromBody(cp, f.s.t_s);
-      const Eigen::Vector3d s_mG = c.axes_B * (R.transpose() * f.s.field_NED_mG);
-      Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> B(b.cal.induced.data());
-      const double tau = f.s.t_s - b.cal.bias_t_ref_s;
-      for (int j = 0; j < 3; ++j) {
-        const double m = ((Eigen::Matrix3d::Identity() + B) * s_mG)(j) + b.cal.bias[j] +
-                         b.cal.bias[3 + j] * tau + b.cal.bias[6 + j] * tau * tau;
-        const double v = (*c.curves)[j].VoltsFromField(m);
-        sum(j) += (v - f.s.measured(j)) * (v - f.s.measured(j));
-      }
-      ++count;
+  // ---- The anchor's ends: where its torque-free model misfits (a torque reaching into the
+  // anchor segment, e.g. the last of the atmosphere on ascent), the anchor shrinks and its ends
+  // drift. Blocks of anchor_block_s; a misfit block has an RMS error above anchor_trim_factor x
+  // the median block; at most a quarter of the anchor goes from each end; two passes. ----
+  for (int pass = 0; pass < 2 && o.anchor_trim_factor > 0.0; ++pass) {
+    const SegmentBlocks a = best.pieces[anchor];
+    std::vector<double> edges, rms;
+    for (double ta = a.t_begin_s; ta < a.t_end_s - 1e-9; ta += o.anchor_block_s) {
+      edges.push_back(ta);
+      rms.push_back(NormalisedMagRms(data, a, best.cal, ta, std::min(ta + o.anchor_block_s, a.t_end_s)));
     }
-    return Eigen::Vector3d((sum / std::max<size_t>(count, 1)).cwiseSqrt());
+    edges.push_back(a.t_end_s);
+    std::vector<double> finite;
+    for (double r : rms)
+      if (std::isfinite(r)) finite.push_back(r);
+    if (finite.size() < 8) break;
+    const double limit = o.anchor_trim_factor * Median(finite);
+    const size_t max_trim = rms.size() / 4;
+    auto misfit = [&](size_t i) { return !std::isfinite(rms[i]) || rms[i] > limit; };
+    size_t lo = 0, hi = rms.size();
+    while (lo < max_trim && misfit(lo)) ++lo;
+    while (rms.size() - hi < max_trim && misfit(hi - 1)) --hi;
+    if (lo == 0 && hi == rms.size()) break;
+    const double na0 = edges[lo], na1 = edges[hi];
+    sol.anchor_trimmed_s[0] += na0 - a.t_begin_s;
+    sol.anchor_trimmed_s[1] += a.t_end_s - na1;
+    pieces = PieceLayout(cuts, na0, na1, o.drift_piece_s, &anchor);
+    Blocks trimmed;
+    trimmed.cal = best.cal;
+    trimmed.pieces = pieces;
+    trimmed.pieces[anchor] = Continued(a, na0, na1);
+    best = trimmed;
+    sparse = true;
+    assign = AssignData(data, pieces);
+    ceres::Problem p;
+    BuildProblem(data, assign, o, config, anchor_scope(1), &best, &p);
+    RunSolver(&p, o.max_iterations, false);
+  }
+
+  // ---- Outward continuation: each drifting piece starts as its neighbour's motion continued,
+  // then is solved alone (neighbour and calibration fixed), moving away from the anchor. ----
+  auto grow = [&](size_t k, size_t from) {
+    best.pieces[k] = Continued(best.pieces[from], best.pieces[k].t_begin_s, best.pieces[k].t_end_s);
+    ProblemScope sc;
+    sc.piece_data.assign(pieces.size(), 0);
+    sc.piece_join.assign(pieces.size(), 0);
+    sc.piece_free.assign(pieces.size(), 0);
+    sc.piece_data[k] = sc.piece_free[k] = 1;
+    sc.piece_join[from] = 1;  // the fixed neighbour: only the join
+    sc.calibration_free = false;
+    ceres::Problem p;
+    BuildProblem(data, assign, o, config, sc, &best, &p);
+    RunSolver(&p, o.max_iterations, false);
   };
-  data.constants.sigma = MagResidualRms(best).cwiseMax(Eigen::Vector3d::Constant(1e-4));
+  for (size_t k = anchor; k-- > 0;) grow(k, k + 1);
+  for (size_t k = anchor + 1; k < pieces.size(); ++k) grow(k, k - 1);
+
+  ProblemScope all;
+  all.piece_data.assign(pieces.size(), 1);
+  all.piece_join.assign(pieces.size(), 1);
+  all.piece_free.assign(pieces.size(), 1);
+  if (pieces.size() > 1) {
+    ceres::Problem joint;
+    BuildProblem(data, assign, o, config, all, &best, &joint);
+    RunSolver(&joint, o.max_iterations, sparse);
+  }
+
+  // ---- Noise re-estimated from the residuals, final solve. ----
+  data.constants.sigma = MagResidualRms(data, assign, best).cwiseMax(Eigen::Vector3d::Constant(1e-4));
   // Readout noise re-estimated the same way: the RMS plane residual g at the readouts (a timing
   // sigma shows as g ~ spin rate x dt), floored at the prior's value / 4.
   if (!data.readouts.empty()) {
-    const ConingParams<double> cp =
-        ConingFromBlocks(best.seg.L_NED.data(), best.seg.motion.data(), best.seg.t_ref_s);
     double g2 = 0.0;
     for (const Readout& r : data.readouts) {
+      const ConingParams<double> cp = PieceConing(best.pieces[PieceAt(best.pieces, r.t_s)]);
       const Eigen::Matrix3d R = RotationNedFromBody(cp, r.t_s - best.cal.clock[0]);
       const double g = LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0],
                                            Eigen::Vector3d(R.transpose() * r.moon_NED))
@@ -391,38 +690,45 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   // Photometer-derived angles: fold the time uncertainty in through the angle's slow
   // (precession) rate, differenced over one spin period so that the spin's own modulation of an
   // out-of-plane Moon does not enter.
-  {
-    const ConingParams<double> cp =
-        ConingFromBlocks(best.seg.L_NED.data(), best.seg.motion.data(), best.seg.t_ref_s);
-    const double spin_period = 2 * kPi / std::max(std::abs(best.seg.motion[2]), 1e-3);
-    for (Readout& r : data.angles) {
-      auto angle_at = [&](double t) {
-        const Eigen::Vector3d moon_B = RotationNedFromBody(cp, t).transpose() * r.moon_NED;
-        return LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0], moon_B).angle_rad;
-      };
-      const double rate = (angle_at(r.t_s + spin_period) - angle_at(r.t_s)) / spin_period;
-      r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
-    }
+  for (Readout& r : data.angles) {
+    const SegmentBlocks& piece = best.pieces[PieceAt(best.pieces, r.t_s)];
+    const ConingParams<double> cp = PieceConing(piece);
+    const double spin_period = 2 * kPi / std::max(std::abs(piece.motion[2]), 1e-3);
+    auto angle_at = [&](double t) {
+      const Eigen::Vector3d moon_B = RotationNedFromBody(cp, t).transpose() * r.moon_NED;
+      return LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0], moon_B).angle_rad;
+    };
+    const double rate = (angle_at(r.t_s + spin_period) - angle_at(r.t_s)) / spin_period;
+    r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
   }
   ceres::Problem final_problem;
-  BuildProblem(data, o, config, 1, &best, &final_problem);
-  best_summary = RunSolver(&final_problem, o.max_iterations);
+  BuildProblem(data, assign, o, config, all, &best, &final_problem);
+  const ceres::Solver::Summary best_summary = RunSolver(&final_problem, o.max_iterations, sparse);
   sol.seconds_solve = Seconds(t_solve, Clock::now());
   sol.converged = best_summary.termination_type == ceres::CONVERGENCE;
   sol.termination = best_summary.message;
   sol.iterations = static_cast<int>(best_summary.iterations.size());
   sol.final_cost = best_summary.final_cost;
-  sol.segment = best.seg;
+  sol.segment = best.pieces[anchor];
+  sol.pieces = best.pieces;
+  sol.anchor_piece = static_cast<int>(anchor);
   sol.calibration = best.cal;
-  sol.magnetometer_rms_v = MagResidualRms(best);
+  sol.magnetometer_rms_v = MagResidualRms(data, assign, best);
+  for (size_t k = 0; k < best.pieces.size(); ++k)
+    sol.piece_magnetometer_rms_v.push_back(MagResidualRms(data, assign, best, static_cast<int>(k)));
   sol.magnetometer_rejected = data.rejected;
   sol.magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Covariance from J^T J in the tangent space (rank-aware). ----
   const auto t_cov = Clock::now();
   ceres::Problem::EvaluateOptions eo;
-  std::vector<double*> free_blocks = {best.seg.L_NED.data(), best.seg.motion.data(),
-                                      best.cal.bias.data(), best.cal.induced.data()};
+  std::vector<double*> free_blocks;
+  for (SegmentBlocks& p : best.pieces) {
+    free_blocks.push_back(p.L_NED.data());
+    free_blocks.push_back(p.motion.data());
+  }
+  free_blocks.push_back(best.cal.bias.data());
+  free_blocks.push_back(best.cal.induced.data());
   const bool has_lunar = final_problem.HasParameterBlock(best.cal.clock.data());
   if (has_lunar) {
     free_blocks.push_back(best.cal.clock.data());
@@ -433,16 +739,19 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   eo.apply_loss_function = true;
   ceres::CRSMatrix crs;
   final_problem.Evaluate(eo, nullptr, nullptr, nullptr, &crs);
-  const int free_cols = 2 + 5 + 9 + 9 + (has_lunar ? 2 : 0);
+  const int np7 = 7 * static_cast<int>(best.pieces.size());
+  const int free_cols = np7 + 9 + 9 + (has_lunar ? 2 : 0);
   Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(free_cols, free_cols);
   for (int r = 0; r < crs.num_rows; ++r) {
     for (int a = crs.rows[r]; a < crs.rows[r + 1]; ++a) {
       const int ca = crs.cols[a];
       if (ca >= free_cols) continue;
-      for (int bb = crs.rows[r]; bb < crs.rows[r + 1]; ++bb) {
+      for (int bb = a; bb < crs.rows[r + 1]; ++bb) {
         const int cb = crs.cols[bb];
         if (cb >= free_cols) continue;
-        JtJ(ca, cb) += crs.values[a] * crs.values[bb];
+        const double v = crs.values[a] * crs.values[bb];
+        JtJ(ca, cb) += v;
+        if (cb != ca) JtJ(cb, ca) += v;
       }
     }
   }
@@ -462,8 +771,13 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const Eigen::MatrixXd cov =
       scale.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() *
       scale.asDiagonal();
-  std::vector<std::string> names = FreeNames();
-  if (!has_lunar) names.resize(free_cols);
+  std::vector<std::string> names;
+  for (size_t k = 0; k < best.pieces.size(); ++k) {
+    for (const std::string& nm : PieceNames())
+      names.push_back(best.pieces.size() == 1 ? nm : "piece" + std::to_string(k) + "." + nm);
+  }
+  for (const std::string& nm : CalibrationNames()) names.push_back(nm);
+  names.resize(free_cols);
   sol.observability.tangent_size = free_cols;
   sol.observability.rank = rank;
   sol.observability.condition = lmax / std::max(lambda.minCoeff(), 1e-300);
@@ -479,49 +793,60 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
                   names[i1].c_str(), v(i1), names[i2].c_str(), v(i2));
     sol.observability.weakest.push_back(buf);
   }
-  // Parameters with sigmas (L reported as its elevation/azimuth in NEU).
-  const ElAz L_elaz = ElAzFromN(NeuFromNed<double>(Eigen::Vector3d(best.seg.L_NED.data())));
-  const double sigma_L = std::sqrt(std::max(cov(0, 0) + cov(1, 1), 0.0));
-  sol.parameters.push_back({"L.elevation_deg", RadToDeg(L_elaz.el_rad), RadToDeg(sigma_L)});
-  sol.parameters.push_back({"L.azimuth_deg", RadToDeg(L_elaz.az_rad), NAN});
-  const std::vector<double*> values = {best.seg.motion.data(), best.cal.bias.data(),
-                                       best.cal.induced.data(), best.cal.clock.data(),
-                                       best.cal.lunar_mu.data()};
-  const std::vector<int> sizes = {5, 9, 9, 1, 1};
-  int col = 2;
-  for (size_t blk = 0; blk < values.size() && col < free_cols; ++blk) {
-    for (int i = 0; i < sizes[blk]; ++i, ++col) {
-      sol.parameters.push_back({names[col], values[blk][i], std::sqrt(std::max(cov(col, col), 0.0))});
+  // Parameters with sigmas: the anchor's motion (L as its elevation/azimuth in NEU), calibration.
+  {
+    const int a0 = 7 * static_cast<int>(anchor);
+    const SegmentBlocks& a = best.pieces[anchor];
+    const ElAz L_elaz = ElAzFromN(NeuFromNed<double>(Eigen::Vector3d(a.L_NED.data())));
+    const double sigma_L = std::sqrt(std::max(cov(a0, a0) + cov(a0 + 1, a0 + 1), 0.0));
+    sol.parameters.push_back({"L.elevation_deg", RadToDeg(L_elaz.el_rad), RadToDeg(sigma_L)});
+    sol.parameters.push_back({"L.azimuth_deg", RadToDeg(L_elaz.az_rad), NAN});
+    for (int i = 0; i < 5; ++i) {
+      sol.parameters.push_back({PieceNames()[2 + i], a.motion[i],
+                                std::sqrt(std::max(cov(a0 + 2 + i, a0 + 2 + i), 0.0))});
+    }
+    const std::vector<double*> values = {best.cal.bias.data(), best.cal.induced.data(),
+                                         best.cal.clock.data(), best.cal.lunar_mu.data()};
+    const std::vector<int> sizes = {9, 9, 1, 1};
+    const std::vector<std::string> cal_names = CalibrationNames();
+    int col = np7;
+    size_t ni = 0;
+    for (size_t blk = 0; blk < values.size() && col < free_cols; ++blk) {
+      for (int i = 0; i < sizes[blk]; ++i, ++col, ++ni) {
+        sol.parameters.push_back({cal_names[ni], values[blk][i], std::sqrt(std::max(cov(col, col), 0.0))});
+      }
     }
   }
   sol.seconds_covariance = Seconds(t_cov, Clock::now());
 
-  // ---- Attitude series with the axis covariance. ----
-  const Eigen::MatrixXd P_seg = cov.topLeftCorner(7, 7);
+  // ---- Attitude series with the axis covariance of its piece. ----
   const ceres::SphereManifold<3> sphere;
-  auto axis_at = [&](const std::array<double, 3>& L, const std::array<double, 5>& motion, double t) {
-    return AxisN(RotationNedFromBody(ConingFromBlocks(L.data(), motion.data(), best.seg.t_ref_s), t));
-  };
   const double step = 1.0 / o.output_rate_hz;
-  for (double t = t0; t <= t1 + 1e-9; t += step) {
-    const ConingParams<double> cp =
-        ConingFromBlocks(best.seg.L_NED.data(), best.seg.motion.data(), best.seg.t_ref_s);
-    const Eigen::Matrix3d R = RotationNedFromBody(cp, t);
+  const int n_out = static_cast<int>(std::floor((t1 - t0) / step + 1e-9)) + 1;
+  for (int i = 0; i < n_out; ++i) {
+    const double t = t0 + i * step;
+    const size_t k = PieceAt(best.pieces, t);
+    const SegmentBlocks& p = best.pieces[k];
+    const Eigen::MatrixXd P_piece = cov.block(7 * static_cast<int>(k), 7 * static_cast<int>(k), 7, 7);
+    auto axis_at = [&](const std::array<double, 3>& L, const std::array<double, 5>& motion) {
+      return AxisN(RotationNedFromBody(ConingFromBlocks(L.data(), motion.data(), p.t_ref_s), t));
+    };
+    const Eigen::Matrix3d R = RotationNedFromBody(PieceConing(p), t);
     const ElAz ref = ElAzFromN(AxisN(R));
     Eigen::Matrix<double, 2, 7> Je;
-    for (int k = 0; k < 7; ++k) {
-      std::array<double, 3> L = best.seg.L_NED;
-      std::array<double, 5> motion = best.seg.motion;
+    for (int c = 0; c < 7; ++c) {
+      std::array<double, 3> L = p.L_NED;
+      std::array<double, 5> motion = p.motion;
       const double h = 1e-6;
-      if (k < 2) {
-        double delta[2] = {k == 0 ? h : 0.0, k == 1 ? h : 0.0};
-        sphere.Plus(best.seg.L_NED.data(), delta, L.data());
+      if (c < 2) {
+        double delta[2] = {c == 0 ? h : 0.0, c == 1 ? h : 0.0};
+        sphere.Plus(p.L_NED.data(), delta, L.data());
       } else {
-        motion[k - 2] += h;
+        motion[c - 2] += h;
       }
-      Je.col(k) = AxisTangentError(axis_at(L, motion, t), ref) / h;
+      Je.col(c) = AxisTangentError(axis_at(L, motion), ref) / h;
     }
-    const Eigen::Matrix2d Pe = Je * P_seg * Je.transpose();
+    const Eigen::Matrix2d Pe = Je * P_piece * Je.transpose();
     SolutionAttitudeRow row;
     row.attitude = AttitudeSampleFromRotation(t, R);
     row.cov_ee_rad2 = Pe(0, 0);
@@ -533,11 +858,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
 
   // ---- Lunar residual statistics. ----
   {
-    const ConingParams<double> cp =
-        ConingFromBlocks(best.seg.L_NED.data(), best.seg.motion.data(), best.seg.t_ref_s);
     double s2 = 0.0, a2 = 0.0;
     size_t na = 0;
     for (const Readout& r : data.readouts) {
+      const ConingParams<double> cp = PieceConing(best.pieces[PieceAt(best.pieces, r.t_s)]);
       const Eigen::Matrix3d R = RotationNedFromBody(cp, r.t_s - best.cal.clock[0]);
       const LunarGeometryT<double> g = LunarSensorGeometry(
           data.lunar_lambda_rad, best.cal.lunar_mu[0], Eigen::Vector3d(R.transpose() * r.moon_NED));
@@ -570,8 +894,9 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
   // summary.json
   JsonValue summary = SummaryProvenance(config, seed);
   summary.Set("method", "joint")
-      .Set("model", "one torque-free coning segment (models/coning.h) + shared calibration; motor "
-                    "line removed by a low-pass before the fit")
+      .Set("model", "torque-free coning pieces (models/coning.h): the anchor segment one piece, "
+                    "drifting segments pieces tied by continuity and a random-walk prior; shared "
+                    "calibration; motor line removed by a low-pass before the fit")
       .Set("window_s", JsonValue::NumberArray({sol.t_begin_s, sol.t_end_s}));
   JsonValue params = JsonValue::MakeArray();
   for (const EstimatedParameter& p : sol.parameters) {
@@ -599,6 +924,26 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                                  .Set("final_cost", sol.final_cost)
                                  .Set("hypothesis", sol.hypothesis)
                                  .Set("hypotheses_tried", sol.hypotheses_tried));
+  JsonValue pieces = JsonValue::MakeArray();
+  for (size_t k = 0; k < sol.pieces.size(); ++k) {
+    const SegmentBlocks& p = sol.pieces[k];
+    const ElAz L = ElAzFromN(NeuFromNed<double>(Eigen::Vector3d(p.L_NED.data())));
+    const Eigen::Vector3d rms = k < sol.piece_magnetometer_rms_v.size()
+                                    ? sol.piece_magnetometer_rms_v[k]
+                                    : Eigen::Vector3d::Constant(NAN);
+    pieces.Push(JsonValue::MakeObject()
+                    .Set("t_s", JsonValue::NumberArray({p.t_begin_s, p.t_end_s}))
+                    .Set("anchor", static_cast<int>(k) == sol.anchor_piece)
+                    .Set("L_el_deg", RadToDeg(L.el_rad))
+                    .Set("L_az_deg", RadToDeg(L.az_rad))
+                    .Set("half_cone_deg", RadToDeg(p.motion[0]))
+                    .Set("precession_rate_deg_s", RadToDeg(p.motion[1]))
+                    .Set("relative_spin_rate_deg_s", RadToDeg(p.motion[2]))
+                    .Set("magnetometer_rms_v", JsonValue::NumberArray({rms(0), rms(1), rms(2)})));
+  }
+  summary.Set("pieces", std::move(pieces));
+  summary.Set("anchor_trimmed_s",
+              JsonValue::NumberArray({sol.anchor_trimmed_s[0], sol.anchor_trimmed_s[1]}));
   summary.Set("observability",
               JsonValue::MakeObject()
                   .Set("tangent_size", sol.observability.tangent_size)

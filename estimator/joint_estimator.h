@@ -1,24 +1,34 @@
-// \brief The joint estimator (first version): one torque-free coning segment and the shared
-// magnetometer calibration fitted jointly to raw magnetometer volts, lunar readout times and lunar
-// angles in one Ceres problem, with covariance and the attitude time series with sigmas.
+// \brief The joint estimator: the flight window as a chain of torque-free coning pieces (the
+// anchor segment one piece, drifting segments many short ones) and the shared magnetometer
+// calibration fitted jointly to raw magnetometer volts, lunar readout times and lunar angles in one
+// Ceres problem, with covariance and the attitude time series with sigmas.
 //
 // Pipeline (SolveJoint):
-//   1. environment (IGRF field, topocentric Moon) along the bundle's trajectory;
+//   1. environment (IGRF field, topocentric Moon) along the bundle's trajectory, tabulated;
 //   2. magnetometer preprocessing: samples outside the vendor table or flagged as spikes (a robust
 //      test against the median of their neighbours) get weight 0; the motor line (~50 Hz) is
-//      removed by a zero-phase windowed-sinc low-pass (cutoff 15 Hz, far above the ~5.7 Hz spin)
-//      and the series is decimated (default 4: 83 samples/s), so the motor block stays constant
-//      (amplitudes 0) in this version;
-//   3. initialisation from the data alone (estimator/joint_init.h): ranked hypotheses;
-//   4. for the best few hypotheses: solve on a decimated subset, then on all samples; keep the
-//      lowest cost (Levenberg-Marquardt, DENSE_NORMAL_CHOLESKY, residuals batched 16 per block);
-//   5. per-axis noise re-estimated from the residuals, one more solve, then the covariance from
-//      J^T J of the weighted residuals (tangent space of L), with its rank and weakest directions;
-//   6. attitude at output_rate_hz with the axis covariance propagated from the segment's block.
-// Not yet modelled (so reported, not hidden): drifting precession on ascent/descent (splines),
-// several segments with continuity, the photometer intensity residual.
+//      removed by a zero-phase windowed-sinc low-pass (cutoff 35 Hz: the ~5.7 Hz spin and its first
+//      five harmonics, which the vendor curve makes, stay in), decimated (default 3: 111/s), so
+//      the motor block stays constant (amplitudes 0) in this version;
+//   3. segmentation: the config's boundaries inside the window cut it into segments; the longest
+//      is the anchor, modelled as one torque-free piece; every other segment "drifts" (section 4:
+//      the precession axis is not constant on ascent and descent) and is cut into pieces of at
+//      most drift_piece_s, each its own torque-free closed form (the osculating motion), tied to
+//      its neighbours by attitude continuity at the join and a random-walk prior on L, alpha and
+//      the rates (problems/continuity_residual.h);
+//   4. initialisation of the anchor from the data alone (estimator/joint_init.h): ranked
+//      hypotheses, each solved on a decimated subset; the best by cost is solved on all samples
+//      (Levenberg-Marquardt, DENSE_NORMAL_CHOLESKY, residuals batched 16 per block);
+//   5. outward continuation: each drifting piece starts as its neighbour's motion and is solved
+//      alone, moving away from the anchor; then everything together (SPARSE_NORMAL_CHOLESKY);
+//   6. per-axis noise re-estimated from the residuals, one more solve, then the covariance from
+//      J^T J of the weighted residuals (tangent space of each L), rank and weakest directions;
+//   7. attitude at output_rate_hz with the axis covariance propagated from its piece's block.
+// Not yet modelled (so reported, not hidden): the motor line inside the fit, the photometer
+// intensity residual, rate jumps at events (the drift prior spans every join).
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -35,15 +45,28 @@ struct JointOptions {
   double t_begin_s = -1.0;       ///< fit window start [s]; < 0: the config's segments.window
   double t_end_s = -1.0;         ///< fit window end [s]; < 0: the config's segments.window
   double output_rate_hz = 50.0;  ///< attitude.csv rate [Hz]
-  int decimation = 4;            ///< keep every n-th low-passed magnetometer sample, >= 1
-  double lowpass_cutoff_hz = 15.0;  ///< magnetometer low-pass cutoff [Hz]
-  int lowpass_half_taps = 40;    ///< FIR half length [samples at the raw rate]
+  int decimation = 3;            ///< keep every n-th low-passed magnetometer sample, >= 1
+  double lowpass_cutoff_hz = 35.0;  ///< magnetometer low-pass cutoff [Hz] (the spin harmonics of the vendor curve stay in)
+  int lowpass_half_taps = 100;   ///< FIR half length [samples at the raw rate] (transition ~9 Hz: the 50 Hz motor line out)
   bool use_readout_times = true;   ///< lunar readout-time residuals
   bool use_sensor_angles = true;   ///< unsaturated lunar sensor angles
   bool use_lunar_angles = true;    ///< lunar_angles.csv (photometer-derived)
   double readout_timing_sigma_s = 0.001;  ///< readout time sigma [s]
   double sensor_angle_sigma_deg = 1.0;    ///< unsaturated angle sigma [deg] (+-1 deg, 2 deg steps)
-  int hypotheses = 3;            ///< initial hypotheses tried, >= 1
+  int hypotheses = 3;            ///< initial hypotheses tried (coarse solve each), >= 1
+  int hypotheses_full = 1;       ///< of those, the best by coarse cost solved on all samples, >= 1
+  /// Drifting segments (every segment but the anchor, the longest) are split into pieces of at
+  /// most this length [s], each a torque-free closed form, tied by attitude continuity and a
+  /// random-walk prior on L, alpha and the rates (problems/continuity_residual.h).
+  double drift_piece_s = 2.0;
+  double drift_L_sigma_rad_per_sqrt_s = 0.05;          ///< random walk of L [rad/sqrt(s)]
+  double drift_half_cone_sigma_rad_per_sqrt_s = 0.03;  ///< random walk of alpha [rad/sqrt(s)]
+  double drift_rate_sigma_rad_s_per_sqrt_s = 0.05;     ///< of w_p, w_r [rad/s/sqrt(s)]
+  double continuity_sigma_deg = 0.01;  ///< attitude continuity at each join [deg]
+  /// The anchor's ends drift instead where blocks of anchor_block_s [s] misfit the torque-free
+  /// model by more than anchor_trim_factor x the median block's RMS (0: never trim).
+  double anchor_trim_factor = 1.5;
+  double anchor_block_s = 5.0;
   int max_iterations = 60;       ///< Levenberg-Marquardt iterations per solve
   double clock_prior_sigma_s = 0.001;      ///< prior sigma of the lunar clock offset [s]
   double lunar_mu_prior_sigma_deg = 0.25;  ///< prior sigma of the lunar sensor azimuth [deg]
@@ -71,7 +94,10 @@ struct Observability {
 
 /// Result of a joint solve.
 struct JointSolution {
-  SegmentBlocks segment;
+  SegmentBlocks segment;               ///< the anchor piece (the longest segment)
+  std::vector<SegmentBlocks> pieces;   ///< every piece in time order (the anchor among them)
+  int anchor_piece = 0;                ///< index of the anchor in pieces
+  std::array<double, 2> anchor_trimmed_s{0.0, 0.0};  ///< taken off the anchor's start, end [s]
   CalibrationBlocks calibration;
   std::vector<EstimatedParameter> parameters;
   Observability observability;
@@ -83,6 +109,7 @@ struct JointSolution {
   int iterations = 0;
   double final_cost = 0.0;
   Eigen::Vector3d magnetometer_rms_v = Eigen::Vector3d::Zero();  ///< per axis, used samples [V]
+  std::vector<Eigen::Vector3d> piece_magnetometer_rms_v;  ///< the same per piece [V]
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;

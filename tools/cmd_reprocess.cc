@@ -31,6 +31,7 @@ struct ReprocessOptions {
   std::uint64_t seed = 1;
   double t_begin_s = -1.0, t_end_s = -1.0;
   bool no_readouts = false, no_angles = false, no_lunar_angles = false;
+  JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
 };
 
 // The bundle to reprocess and where it came from.
@@ -79,7 +80,7 @@ int Run(const ReprocessOptions& o) {
               << LegacySolutionText(sol);
     return 0;
   }
-  JointOptions jo;
+  JointOptions jo = o.joint;
   jo.t_begin_s = o.t_begin_s;
   jo.t_end_s = o.t_end_s;
   jo.use_readout_times = !o.no_readouts;
@@ -109,6 +110,20 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
   cmd->add_flag("--no-readouts", o->no_readouts, "ignore the lunar readout times");
   cmd->add_flag("--no-sensor-angles", o->no_angles, "ignore unsaturated lunar sensor angles");
   cmd->add_flag("--no-lunar-angles", o->no_lunar_angles, "ignore lunar_angles.csv");
+  cmd->add_option("--piece-s", o->joint.drift_piece_s,
+                  "joint: longest piece of a drifting segment [s]")
+      ->capture_default_str();
+  cmd->add_option("--lowpass-hz", o->joint.lowpass_cutoff_hz,
+                  "joint: magnetometer low-pass cutoff [Hz]")
+      ->capture_default_str();
+  cmd->add_option("--lowpass-half-taps", o->joint.lowpass_half_taps,
+                  "joint: low-pass half length [raw samples]")
+      ->capture_default_str();
+  cmd->add_option("--decimation", o->joint.decimation,
+                  "joint: keep every n-th low-passed magnetometer sample")
+      ->capture_default_str();
+  cmd->add_option("--hypotheses", o->joint.hypotheses, "joint: initial hypotheses tried")
+      ->capture_default_str();
   cmd->callback([action, o] { *action = [o] { return Run(*o); }; });
 }
 
