@@ -5,12 +5,14 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 
 #include "estimator/bundle.h"
 #include "estimator/environment.h"
 #include "estimator/flight_config.h"
 #include "models/errors.h"
 #include "models/frames.h"
+#include "models/trajectory.h"
 
 namespace spinaxis {
 namespace {
@@ -41,7 +43,8 @@ ErrorStats Summarise(const std::string& name, double t0, double t1,
   s.t_end_s = t1;
   std::vector<double> axis;
   double sum_axis2 = 0, sum_roll2 = 0, sum_lp2 = 0, sum_sigma2 = 0, lp_max = 0;
-  size_t n_sigma = 0, n_chi = 0, n_chi_below = 0;
+  double sum_sigma = 0;
+  size_t n_sigma = 0, n_chi = 0, n_chi_below = 0, n_chi_below_68 = 0;
   for (const EpochError& e : all) {
     if (e.t_s < t0 || e.t_s > t1) continue;
     axis.push_back(RadToDeg(e.axis_rad));
@@ -51,18 +54,20 @@ ErrorStats Summarise(const std::string& name, double t0, double t1,
     lp_max = std::max(lp_max, std::abs(e.lunar_pitch_rad));
     if (std::isfinite(e.sigma_rad)) {
       sum_sigma2 += e.sigma_rad * e.sigma_rad;
+      sum_sigma += e.sigma_rad;
       ++n_sigma;
     }
     if (std::isfinite(e.chi2)) {
       ++n_chi;
       if (e.chi2 < 5.991) ++n_chi_below;
+      if (e.chi2 < 2.279) ++n_chi_below_68;
     }
   }
   s.epochs = axis.size();
   if (s.epochs == 0) {
     s.axis_rms_deg = s.axis_p95_deg = s.axis_max_deg = s.roll_rms_deg = NAN;
     s.lunar_pitch_rms_deg = s.lunar_pitch_max_deg = s.sigma_rms_deg = s.error_over_sigma = NAN;
-    s.chi2_below_95 = NAN;
+    s.chi2_below_95 = s.sigma_mean_deg = s.chi2_below_68 = NAN;
     return s;
   }
   const double n = static_cast<double>(s.epochs);
@@ -75,6 +80,8 @@ ErrorStats Summarise(const std::string& name, double t0, double t1,
   s.sigma_rms_deg = n_sigma == s.epochs ? RadToDeg(std::sqrt(sum_sigma2 / n)) : NAN;
   s.error_over_sigma = n_sigma == s.epochs ? s.axis_rms_deg / s.sigma_rms_deg : NAN;
   s.chi2_below_95 = n_chi == s.epochs ? static_cast<double>(n_chi_below) / n : NAN;
+  s.sigma_mean_deg = n_sigma == s.epochs ? RadToDeg(sum_sigma / n) : NAN;
+  s.chi2_below_68 = n_chi == s.epochs ? static_cast<double>(n_chi_below_68) / n : NAN;
   return s;
 }
 
@@ -90,19 +97,12 @@ Eigen::Quaterniond TruthAt(const std::vector<AttitudeSample>& truth, double t) {
   return a.q_NED_B.slerp(f, b.q_NED_B).normalized();
 }
 
-}  // namespace
-
-Evaluation EvaluateSolution(const std::string& truth_dir, const std::string& solution_dir) {
-  namespace fs = std::filesystem;
-  const std::string flight_path = (fs::path(truth_dir) / kFlightYamlName).string();
-  const FlightConfig config = LoadFlightConfig(flight_path);
-  const std::vector<AttitudeSample> truth =
-      ReadTruthCsv((fs::path(truth_dir) / kTruthCsvName).string());
-  const AttitudeSolution solution =
-      ReadAttitudeCsv((fs::path(solution_dir) / kAttitudeCsvName).string());
-  if (truth.size() < 2) throw InputError(truth_dir + "/truth.csv: fewer than 2 rows");
-  const Environment env(config);
-
+// The one comparison behind both entry points. `truth_name` / `solution_name` name the inputs in
+// messages (a folder, or "(memory)").
+Evaluation EvaluateCore(const FlightConfig& config, const std::vector<AttitudeSample>& truth,
+                        const AttitudeSolution& solution, const Environment& env,
+                        const std::string& truth_name, const std::string& solution_name) {
+  if (truth.size() < 2) throw InputError(truth_name + "/truth.csv: fewer than 2 rows");
   std::vector<EpochError> errors;
   errors.reserve(solution.rows.size());
   for (const SolutionAttitudeRow& row : solution.rows) {
@@ -129,18 +129,18 @@ Evaluation EvaluateSolution(const std::string& truth_dir, const std::string& sol
       e.sigma_rad = row.sigma_axis_rad;
       Eigen::Matrix2d P;
       P << row.cov_ee_rad2, row.cov_ea_rad2, row.cov_ea_rad2, row.cov_aa_rad2;
-      if (P.determinant() > 0.0) e.chi2 = err.dot(P.ldlt().solve(err));
+      if (P.allFinite() && P.determinant() > 0.0) e.chi2 = err.dot(P.ldlt().solve(err));
     }
     errors.push_back(e);
   }
   if (errors.empty()) {
-    throw InputError(solution_dir + "/attitude.csv: no epoch inside the truth's span [" +
+    throw InputError(solution_name + "/attitude.csv: no epoch inside the truth's span [" +
                      std::to_string(truth.front().t_s) + ", " + std::to_string(truth.back().t_s) +
                      "] s");
   }
   Evaluation ev;
-  ev.truth_dir = truth_dir;
-  ev.solution_dir = solution_dir;
+  ev.truth_dir = truth_name;
+  ev.solution_dir = solution_name;
   const TimeInterval w = config.segments.window;
   ev.window = Summarise("window", w.start_s, w.end_s, errors);
   std::vector<double> edges{w.start_s};
@@ -152,6 +152,35 @@ Evaluation EvaluateSolution(const std::string& truth_dir, const std::string& sol
     ev.segments.push_back(Summarise(name, edges[k], edges[k + 1], errors));
   }
   return ev;
+}
+
+}  // namespace
+
+Evaluation EvaluateSolution(const std::string& truth_dir, const std::string& solution_dir) {
+  namespace fs = std::filesystem;
+  const std::string flight_path = (fs::path(truth_dir) / kFlightYamlName).string();
+  const FlightConfig config = LoadFlightConfig(flight_path);
+  const std::vector<AttitudeSample> truth =
+      ReadTruthCsv((fs::path(truth_dir) / kTruthCsvName).string());
+  const AttitudeSolution solution =
+      ReadAttitudeCsv((fs::path(solution_dir) / kAttitudeCsvName).string());
+  if (truth.size() < 2) throw InputError(truth_dir + "/truth.csv: fewer than 2 rows");
+  const Environment env(config);
+  return EvaluateCore(config, truth, solution, env, truth_dir, solution_dir);
+}
+
+Evaluation EvaluateAttitude(const FlightBundle& truth_bundle, const AttitudeSolution& solution) {
+  if (!truth_bundle.truth || truth_bundle.truth->size() < 2) {
+    throw InputError("evaluation: the bundle has no truth (fewer than 2 truth rows): only a "
+                     "simulated bundle can be evaluated");
+  }
+  const FlightConfig& config = truth_bundle.config;
+  std::shared_ptr<const Trajectory> trajectory =
+      truth_bundle.trajectory
+          ? std::make_shared<TabulatedTrajectory>(config.site, *truth_bundle.trajectory)
+          : MakeTrajectory(config);
+  const Environment env(config, trajectory);
+  return EvaluateCore(config, *truth_bundle.truth, solution, env, "(memory)", "(memory)");
 }
 
 std::string EvaluationText(const Evaluation& ev) {
@@ -190,7 +219,9 @@ JsonValue EvaluationJson(const Evaluation& ev) {
         .Set("lunar_pitch_max_deg", JsonValue::NumberOrNull(s.lunar_pitch_max_deg))
         .Set("sigma_rms_deg", JsonValue::NumberOrNull(s.sigma_rms_deg))
         .Set("error_over_sigma", JsonValue::NumberOrNull(s.error_over_sigma))
-        .Set("chi2_below_95", JsonValue::NumberOrNull(s.chi2_below_95));
+        .Set("chi2_below_95", JsonValue::NumberOrNull(s.chi2_below_95))
+        .Set("sigma_mean_deg", JsonValue::NumberOrNull(s.sigma_mean_deg))
+        .Set("chi2_below_68", JsonValue::NumberOrNull(s.chi2_below_68));
     return o;
   };
   JsonValue out = JsonValue::MakeObject();

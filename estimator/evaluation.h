@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "estimator/bundle.h"
 #include "estimator/json.h"
 
 namespace spinaxis {
@@ -28,6 +29,9 @@ struct ErrorStats {
   double sigma_rms_deg = 0.0;        ///< RMS of the predicted sigma_axis [deg] (NaN if none)
   double error_over_sigma = 0.0;     ///< axis_rms / sigma_rms (1 = honest) (NaN if none)
   double chi2_below_95 = 0.0;        ///< fraction of epochs with e^T P^-1 e < 5.991 (NaN if none)
+  double sigma_mean_deg = 0.0;       ///< mean of the predicted sigma_axis [deg] (NaN if none)
+  double chi2_below_68 = 0.0;        ///< fraction of epochs with e^T P^-1 e < 2.279, the 68.3%
+                                     ///< (1-sigma) point of chi-square with 2 dof (NaN if none)
 };
 
 /// The evaluation of one solution.
@@ -41,6 +45,14 @@ struct Evaluation {
 /// flight.yaml gives the window, the segments and the Moon). Throws InputError on bad files or
 /// when no solution epoch lies inside the truth's span.
 Evaluation EvaluateSolution(const std::string& truth_dir, const std::string& solution_dir);
+
+/// The same comparison in memory: `solution` against `truth_bundle.truth` (a simulated bundle,
+/// e.g. SimulationResult::bundle), with the window, segments and Moon of truth_bundle.config and
+/// its trajectory table when it has one (else the config's trajectory). Same statistics, same
+/// code path as EvaluateSolution; truth_dir and solution_dir of the result are "(memory)".
+/// Throws InputError when the bundle has no truth (or fewer than 2 rows) or when no solution
+/// epoch lies inside the truth's span.
+Evaluation EvaluateAttitude(const FlightBundle& truth_bundle, const AttitudeSolution& solution);
 
 /// Human-readable table.
 std::string EvaluationText(const Evaluation& evaluation);
