@@ -3,11 +3,24 @@
 // search of section 3.5 and the ascent/descent procedures of section 4, written as the same
 // solution folder as every method (attitude.csv, angles.csv, summary.json).
 //
-// INTERFACE STUB: SolveLegacy throws ComputationError until the pipeline is built.
+// The chain, in the report's order (docs/legacy.md gives every choice where the report is vague):
+//   1. vendor curve (volts -> mG) on the motor-filtered channels, LSQMAG grid search + refinement
+//      over the well-behaved segment, B(t) from the config's bias windows (lateral channels and H_u
+//      have their B(t) removed; the axial channel keeps its mean, which is physical), H_u, H_w;
+//   2. Appendix A: lateral extrema -> rotation rate; axial extrema -> cone angle alpha, beta_H,
+//      precession period, the times of the axial maxima (phase chi);
+//   3. section 3.5's TxL search (estimator/txl_search.h) -> the cone of the well-behaved segment;
+//   4. section 4.1: ascent sub-intervals worked backwards from the well-behaved segment's first
+//      orientation with each sub-interval's apparent precession (Eqs. 3.2);
+//   5. section 4.2: descent with the direct lunar angles and the zero axial field readouts, the
+//      precession axis following the midpoint of the axial curve;
+//   6. roll from the lateral channels' phase against the field's projection.
 #pragma once
 
 #include <cstdint>
 #include <string>
+
+#include <Eigen/Core>
 
 #include "estimator/bundle.h"
 
@@ -21,6 +34,20 @@ struct LegacyOptions {
   double txl_time_half_width_s = 0.5;    ///< T: readout times within +-this of a photometer time [s]
   double txl_angle_half_width_deg = 4.0; ///< L: lunar angles L_pk +- this [deg]
   double txl_angle_step_deg = 1.0;       ///< L grid step [deg]
+  double txl_max_phase_lag_deg = 45.0;   ///< TxL phase check: mean |lag| of the axial maxima [deg]
+  double txl_lunar_tolerance_deg = 4.0;  ///< TxL lunar check: |generated - L_pk| bound [deg]
+  double txl_min_lunar_fraction = 1.0;   ///< TxL lunar check: fraction of photometer times [-]
+  size_t txl_table_rows = 12;            ///< rows of the TxL table in the text report
+  /// Low-pass cutoff applied to the telemetered volts before everything else [Hz]: removes the
+  /// 50 Hz motor line (section 2.4) so that Appendix A's parabolas see the smooth signal that
+  /// section 2.5.1 asks for. The spin is at ~5.7 Hz.
+  double lowpass_cutoff_hz = 15.0;
+  int lowpass_half_taps = 60;            ///< FIR half length [samples]
+  double lsqmag_half_range_mG = 60.0;    ///< LSQMAG grid alpha_i in [-this, +this] [mG]
+  double lsqmag_step_mG = 5.0;           ///< LSQMAG grid step [mG]
+  /// Descent: a readout is a "zero axial field" point when |H_x/H| is below this [-] and it is
+  /// the readout nearest a zero crossing of the axial channel (section 4.2).
+  double zero_axial_tolerance = 0.03;
   /// Throws InputError naming the bad option.
   void Check() const;
 };
@@ -32,7 +59,18 @@ struct LegacySolution {
   double t_begin_s = 0.0, t_end_s = 0.0;  ///< [s]
   double seconds_total = 0.0;             ///< wall time [s]
   JsonValue summary;          ///< method-specific summary.json members (parameters, choices)
+  std::string txl_table;      ///< the TxL candidate table (TxlTable)
+  std::string headline;       ///< one line: window, chosen TxL pair, pitch RMS
 };
+
+/// Roll [rad] (models/frames.h convention) of a body whose axis is at (axis_el, axis_az) [rad]
+/// and in which the field `field_N` (NEU, any scale) has components (field_y_B, field_z_B) along
+/// body +y and +z (any common scale): roll = psi_0 - psi_B, where psi_B = atan2(field_z_B,
+/// field_y_B) is the measured spin phase of the field's projection and psi_0 the same angle
+/// computed in the roll-0 body. Result in [0, 2 pi). Throws ComputationError when the field is
+/// (nearly) along the axis, so that its projection has no direction.
+double RollFromLateralField(double axis_el_rad, double axis_az_rad,
+                            const Eigen::Vector3d& field_N, double field_y_B, double field_z_B);
 
 /// Run the report's method on a bundle. Throws InputError (bad options or inputs) or
 /// ComputationError (a step failed: vanishing determinant, no TxL candidate, ...).
