@@ -198,7 +198,7 @@ SimPhotometerResponse ParseResponse(const YamlNode& n, SimPhotometerResponse r) 
 void ParsePhotometers(const YamlNode& n, SimPhotometersConfig* p) {
   n.CheckKeys({"enabled", "rate_hz", "window_s", "fwhm_deg", "cutoff_deg", "brightness", "background",
                "noise_sigma", "per_photometer", "peak_threshold", "peak_min_separation_s",
-               "angle_sigma_deg", "time_sigma_s"});
+               "angle_sigma_deg", "time_sigma_s", "angle_error_sigma_deg"});
   p->enabled = n.BoolOr("enabled", true);
   p->rate_hz = n.NumberOr("rate_hz", p->rate_hz, NumberRule::Closed(1.0, 20000.0));
   if (const auto w = n.Find("window_s")) {
@@ -216,6 +216,8 @@ void ParsePhotometers(const YamlNode& n, SimPhotometersConfig* p) {
   p->peak_min_separation_s = n.NumberOr("peak_min_separation_s", p->peak_min_separation_s, NumberRule::NonNegative());
   p->angle_sigma_rad = DegOr(n, "angle_sigma_deg", p->angle_sigma_rad, NumberRule::Positive());
   p->time_sigma_s = n.NumberOr("time_sigma_s", p->time_sigma_s, NumberRule::NonNegative());
+  p->angle_error_sigma_rad =
+      DegOr(n, "angle_error_sigma_deg", p->angle_error_sigma_rad, NumberRule::NonNegative());
 }
 
 void ParseFaults(const YamlNode& n, SimFaultsConfig* f) {
@@ -449,7 +451,8 @@ std::string SimulationConfigToYaml(const SimulationConfig& c) {
     }
   }
   y << "  peak_threshold: " << N(p.peak_threshold) << "\n  peak_min_separation_s: " << N(p.peak_min_separation_s)
-    << "\n  angle_sigma_deg: " << Deg(p.angle_sigma_rad) << "\n  time_sigma_s: " << N(p.time_sigma_s) << "\n";
+    << "\n  angle_sigma_deg: " << Deg(p.angle_sigma_rad) << "\n  time_sigma_s: " << N(p.time_sigma_s)
+    << "\n  angle_error_sigma_deg: " << Deg(p.angle_error_sigma_rad) << "\n";
   const SimFaultsConfig& f = c.faults;
   y << "faults:\n  dropouts: {fraction: " << N(f.dropout_fraction) << ", mean_length_samples: "
     << N(f.dropout_mean_length) << "}\n  spikes: {fraction: " << N(f.spike_fraction)

@@ -102,6 +102,10 @@ struct SimPhotometersConfig {
   double peak_min_separation_s = 1.0;    ///< [s] (above a spin: one angle per pass)
   double angle_sigma_rad = 4.0 / 1.7320508075688772 * kDegToRad;  ///< [rad] (+-4 deg uniform)
   double time_sigma_s = 0.5 / 1.7320508075688772;                 ///< [s] (+-0.5 s uniform)
+  /// Extra Gaussian error added to every derived angle [rad] (0: none). The sigma written to
+  /// lunar_angles.csv is then hypot(angle_sigma, angle_error_sigma): the true uncertainty of a
+  /// derived angle can be raised for sensitivity studies while the stated one stays honest.
+  double angle_error_sigma_rad = 0.0;
 };
 
 /// A stuck magnetometer channel.

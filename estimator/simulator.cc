@@ -29,6 +29,7 @@ enum Stream : std::uint32_t {
   kStreamGyro = 5,
   kStreamGyroDropouts = 6,
   kStreamGyroSpikes = 7,
+  kStreamLunarAngleError = 8,
   kStreamPhotometer0 = 100,  // + photometer index
 };
 
@@ -655,11 +656,14 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
     }
     std::sort(all.begin(), all.end(), [](const auto& x, const auto& y) { return x.t_s < y.t_s; });
     LunarAngles la;
+    std::mt19937_64 error_rng = MakeStream(seed, kStreamLunarAngleError);
+    std::normal_distribution<double> unit_normal(0.0, 1.0);
     for (const LunarAngleMeasurement& m : all) {
       if (!la.t_s.empty() && !(m.t_s > la.t_s.back())) continue;
       la.t_s.push_back(m.t_s);
-      la.angle_rad.push_back(m.angle_rad);
-      la.sigma_rad.push_back(m.sigma_angle_rad);
+      const double extra_rad = pc.angle_error_sigma_rad > 0.0 ? pc.angle_error_sigma_rad * unit_normal(error_rng) : 0.0;
+      la.angle_rad.push_back(m.angle_rad + extra_rad);
+      la.sigma_rad.push_back(std::hypot(m.sigma_angle_rad, pc.angle_error_sigma_rad));
       la.sigma_t_s.push_back(m.sigma_t_s);
     }
     photometer = std::move(series);

@@ -15,5 +15,8 @@ out: sweeps/lunar_uncertainty       # default output folder (--out overrides)
 experiment_overrides:
   span_s: [125, 195]                # [s]: simulate only around the window (saves ~80% of the time)
 factors:
-  - key: photometers.angle_sigma_deg   # 1-sigma of each photometer-derived lunar angle [deg]
-    levels: [0.5, 1, 2.3, 4, 8]
+  # Extra Gaussian error of each photometer-derived lunar angle [deg], on top of the photometer
+  # geometry's own; the stated sigma follows it (docs/simulation.md). (photometers.angle_sigma_deg
+  # alone would change only the stated sigma, not the error.)
+  - key: photometers.angle_error_sigma_deg
+    levels: [0, 1, 2.3, 4, 8]
