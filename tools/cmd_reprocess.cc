@@ -124,6 +124,9 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
       ->capture_default_str();
   cmd->add_option("--hypotheses", o->joint.hypotheses, "joint: initial hypotheses tried")
       ->capture_default_str();
+  cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
+                  "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
+      ->capture_default_str();
   cmd->callback([action, o] { *action = [o] { return Run(*o); }; });
 }
 

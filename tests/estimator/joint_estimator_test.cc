@@ -10,7 +10,9 @@
 
 #include "estimator/evaluation.h"
 #include "estimator/simulator.h"
+#include "models/coning.h"
 #include "models/errors.h"
+#include "models/frames.h"
 
 namespace spinaxis {
 namespace {
@@ -66,6 +68,61 @@ TEST(JointEstimator, A09PresetTorqueFreeWindowIsAccurateAndNotOverconfident) {
   EXPECT_GT(e.chi2_below_95, 0.8);
 }
 
+TEST(JointEstimator, DriftingSegmentJoinsTheAnchorContinuously) {
+  // Window 300-345 s: the config's boundary at 330 s splits it into the anchor (300-330 s, one
+  // torque-free piece) and a drifting segment (330-345 s, 2 s pieces) where the descent's aero
+  // torque starts to turn the precession axis (the preset's L moves ~1 deg by 345 s).
+  const SimulationResult sim =
+      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 2);
+  JointOptions o;
+  o.t_begin_s = 300.0;
+  o.t_end_s = 345.0;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  ASSERT_GE(sol.pieces.size(), 8u);
+  EXPECT_LE(sol.pieces[static_cast<size_t>(sol.anchor_piece)].t_begin_s, 310.0);
+  EXPECT_NEAR(sol.pieces.back().t_end_s, 345.0, 1e-9);
+  EXPECT_EQ(sol.observability.rank, sol.observability.tangent_size);
+  // The attitude is continuous across every join (within 0.05 deg), evaluated from both sides.
+  for (size_t k = 0; k + 1 < sol.pieces.size(); ++k) {
+    const SegmentBlocks& a = sol.pieces[k];
+    const SegmentBlocks& b = sol.pieces[k + 1];
+    EXPECT_NEAR(a.t_end_s, b.t_begin_s, 1e-9);
+    const Eigen::Matrix3d Ra =
+        RotationNedFromBody(ConingFromBlocks(a.L_NED.data(), a.motion.data(), a.t_ref_s), a.t_end_s);
+    const Eigen::Matrix3d Rb =
+        RotationNedFromBody(ConingFromBlocks(b.L_NED.data(), b.motion.data(), b.t_ref_s), a.t_end_s);
+    EXPECT_LT(Eigen::AngleAxisd(Ra.transpose() * Rb).angle(), DegToRad(0.05)) << "join " << k;
+  }
+  const Evaluation ev = EvaluateAttitude(sim.bundle, sol.attitude);
+  EXPECT_LT(ev.window.axis_rms_deg, 0.6);
+  EXPECT_GT(ev.window.sigma_rms_deg, 0.0);
+  EXPECT_LT(ev.window.error_over_sigma, 2.0);
+  ASSERT_EQ(sol.piece_magnetometer_rms_v.size(), sol.pieces.size());
+}
+
+TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
+  // Window 92-150 s, no config boundary inside: one segment. In the preset the ascent's aero
+  // torque still turns L after 90 s, so the first blocks misfit the torque-free model; the
+  // anchor must give them to drifting pieces.
+  const SimulationResult sim =
+      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
+  JointOptions o;
+  o.t_begin_s = 92.0;
+  o.t_end_s = 150.0;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  EXPECT_GT(sol.anchor_trimmed_s[0], 0.0);
+  EXPECT_GT(sol.pieces.size(), 1u);
+  o.anchor_trim_factor = 0.0;  // the same without trimming: one piece, a worse fit and attitude
+  const JointSolution rigid = SolveJoint(sim.bundle, o);
+  EXPECT_EQ(rigid.pieces.size(), 1u);
+  EXPECT_GT(rigid.magnetometer_rms_v.norm(), sol.magnetometer_rms_v.norm());
+  // Measured (seed 1): 2.6 deg trimmed against 3.6 deg rigid. Neither is good: the torque lasts
+  // to ~105 s in this preset, below what the block test sees (closing note of issue 5).
+  const double trimmed_rms = EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg;
+  const double rigid_rms = EvaluateAttitude(sim.bundle, rigid.attitude).window.axis_rms_deg;
+  EXPECT_LT(trimmed_rms, rigid_rms);
+}
+
 TEST(JointEstimator, BadOptionsAreInputErrors) {
   JointOptions o;
   o.decimation = 0;
@@ -73,6 +130,15 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   o = JointOptions();
   o.t_begin_s = 200;
   o.t_end_s = 100;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.drift_piece_s = 0.1;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.anchor_trim_factor = 0.5;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.hypotheses_full = 0;
   EXPECT_THROW(o.Check(), InputError);
 }
 

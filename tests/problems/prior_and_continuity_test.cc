@@ -240,5 +240,60 @@ TEST(AttitudeContinuity, GradientCheckerAtSeededRandomPointsAndDoubleEqualsJet) 
   EXPECT_THROW(AttitudeContinuityResidual::Create(1.0, 0.0, 0.0, -1.0), InputError);
 }
 
+// ---- ConingDriftResidual ----
+
+TEST(ConingDrift, ZeroForEqualMotionAndWeightedDifferencesOtherwise) {
+  Segments s;
+  ConingDriftResidual::Densities d;
+  d.L_rad_per_sqrt_s = 0.02;
+  d.half_cone_rad_per_sqrt_s = 0.01;
+  d.rate_rad_s_per_sqrt_s = 0.005;
+  const double dt = 4.0;  // sqrt = 2
+  std::unique_ptr<ceres::CostFunction> cost(ConingDriftResidual::Create(dt, d));
+  Evaluation e = Evaluate(*cost, s.Pointers());
+  EXPECT_LT(e.r.norm(), 1e-12);  // the phases differ (other t_ref) but are not tied here
+  // Known differences: L turned by 0.01 rad, alpha +0.002 rad, w_p +0.001, w_r -0.003 rad/s.
+  const Eigen::Vector3d La(s.L_a[0], s.L_a[1], s.L_a[2]);
+  const Eigen::Vector3d axis = La.unitOrthogonal();
+  const Eigen::Vector3d Lb = Eigen::AngleAxisd(0.01, axis) * La;
+  s.L_b = {Lb(0), Lb(1), Lb(2)};
+  s.motion_b[0] += 0.002;
+  s.motion_b[1] += 0.001;
+  s.motion_b[2] -= 0.003;
+  e = Evaluate(*cost, s.Pointers());
+  EXPECT_NEAR(e.r.head<3>().norm(), 2.0 * std::sin(0.005) / (0.02 * 2.0), 1e-9);  // chord / (sigma sqrt dt)
+  EXPECT_NEAR(e.r(3), 0.002 / (0.01 * 2.0), 1e-9);
+  EXPECT_NEAR(e.r(4), 0.001 / (0.005 * 2.0), 1e-9);
+  EXPECT_NEAR(e.r(5), -0.003 / (0.005 * 2.0), 1e-9);
+  // Phases have no weight in this residual.
+  for (int i = 3; i < 5; ++i) {
+    EXPECT_EQ(e.J[1](0, i), 0.0);
+    EXPECT_EQ(e.J[3](5, i), 0.0);
+  }
+}
+
+TEST(ConingDrift, GradientCheckerOnTheSphereAndBadInput) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::unique_ptr<ceres::CostFunction> cost(ConingDriftResidual::Create(2.0, {}));
+  ceres::SphereManifold<3> sphere_a, sphere_b;
+  const std::vector<const ceres::Manifold*> manifolds{&sphere_a, nullptr, &sphere_b, nullptr};
+  const ceres::GradientChecker checker(cost.get(), &manifolds, ceres::NumericDiffOptions());
+  for (int trial = 0; trial < 4; ++trial) {
+    Segments s;
+    Eigen::Vector3d Lb(s.L_b[0] + 0.1 * n(rng), s.L_b[1] + 0.1 * n(rng), s.L_b[2] + 0.1 * n(rng));
+    Lb.normalize();
+    s.L_b = {Lb(0), Lb(1), Lb(2)};
+    for (int i = 0; i < 3; ++i) s.motion_b[static_cast<std::size_t>(i)] += 0.01 * n(rng);
+    const std::vector<double*> p = s.Pointers();
+    ceres::GradientChecker::ProbeResults results;
+    EXPECT_TRUE(checker.Probe(p.data(), 1e-6, &results)) << results.error_log;
+  }
+  EXPECT_THROW(ConingDriftResidual::Create(0.0, {}), InputError);
+  ConingDriftResidual::Densities bad;
+  bad.rate_rad_s_per_sqrt_s = -1.0;
+  EXPECT_THROW(ConingDriftResidual::Create(1.0, bad), InputError);
+}
+
 }  // namespace
 }  // namespace spinaxis
