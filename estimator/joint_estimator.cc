@@ -671,6 +671,9 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   }
 
   // ---- Noise re-estimated from the residuals, final solve. ----
+  // The noise is the RMS error over all pieces (measured on the anchor alone, its smaller value
+  // lets the pieces the model cannot follow pull the calibration: tried, 4x worse on the anchor);
+  // the pieces that misfit get their own covariance inflation below.
   data.constants.sigma = MagResidualRms(data, assign, best).cwiseMax(Eigen::Vector3d::Constant(1e-4));
   // Readout noise re-estimated the same way: the RMS plane residual g at the readouts (a timing
   // sigma shows as g ~ spin rate x dt), floored at the prior's value / 4.
@@ -820,6 +823,12 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   sol.seconds_covariance = Seconds(t_cov, Clock::now());
 
   // ---- Attitude series with the axis covariance of its piece. ----
+  std::vector<double> piece_inflation(best.pieces.size(), 1.0);
+  for (size_t k = 0; k < best.pieces.size(); ++k) {
+    const Eigen::Vector3d ratio = sol.piece_magnetometer_rms_v[k].cwiseQuotient(data.constants.sigma);
+    if (ratio.allFinite()) piece_inflation[k] = std::max(1.0, ratio.squaredNorm() / 3.0);
+  }
+  sol.piece_covariance_inflation = piece_inflation;
   const ceres::SphereManifold<3> sphere;
   const double step = 1.0 / o.output_rate_hz;
   const int n_out = static_cast<int>(std::floor((t1 - t0) / step + 1e-9)) + 1;
@@ -827,7 +836,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     const double t = t0 + i * step;
     const size_t k = PieceAt(best.pieces, t);
     const SegmentBlocks& p = best.pieces[k];
-    const Eigen::MatrixXd P_piece = cov.block(7 * static_cast<int>(k), 7 * static_cast<int>(k), 7, 7);
+    // A piece the model does not follow (error RMS above the anchor's noise) has its covariance
+    // scaled by its reduced chi-square: the honest statement that its errors are not noise.
+    const Eigen::MatrixXd P_piece = piece_inflation[k] *
+        cov.block(7 * static_cast<int>(k), 7 * static_cast<int>(k), 7, 7);
     auto axis_at = [&](const std::array<double, 3>& L, const std::array<double, 5>& motion) {
       return AxisN(RotationNedFromBody(ConingFromBlocks(L.data(), motion.data(), p.t_ref_s), t));
     };
@@ -939,7 +951,9 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                     .Set("half_cone_deg", RadToDeg(p.motion[0]))
                     .Set("precession_rate_deg_s", RadToDeg(p.motion[1]))
                     .Set("relative_spin_rate_deg_s", RadToDeg(p.motion[2]))
-                    .Set("magnetometer_rms_v", JsonValue::NumberArray({rms(0), rms(1), rms(2)})));
+                    .Set("magnetometer_rms_v", JsonValue::NumberArray({rms(0), rms(1), rms(2)}))
+                    .Set("covariance_inflation",
+                         k < sol.piece_covariance_inflation.size() ? sol.piece_covariance_inflation[k] : 1.0));
   }
   summary.Set("pieces", std::move(pieces));
   summary.Set("anchor_trimmed_s",

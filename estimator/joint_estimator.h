@@ -23,7 +23,9 @@
 //      alone, moving away from the anchor; then everything together (SPARSE_NORMAL_CHOLESKY);
 //   6. per-axis noise re-estimated from the residuals, one more solve, then the covariance from
 //      J^T J of the weighted residuals (tangent space of each L), rank and weakest directions;
-//   7. attitude at output_rate_hz with the axis covariance propagated from its piece's block.
+//   7. attitude at output_rate_hz with the axis covariance propagated from its piece's block,
+//      scaled by the piece's reduced chi-square where the model misfits (the noise is measured on
+//      the anchor).
 // Not yet modelled (so reported, not hidden): the motor line inside the fit, the photometer
 // intensity residual, rate jumps at events (the drift prior spans every join).
 #pragma once
@@ -110,6 +112,9 @@ struct JointSolution {
   double final_cost = 0.0;
   Eigen::Vector3d magnetometer_rms_v = Eigen::Vector3d::Zero();  ///< per axis, used samples [V]
   std::vector<Eigen::Vector3d> piece_magnetometer_rms_v;  ///< the same per piece [V]
+  /// Per piece: the factor its covariance was scaled by for the attitude sigmas, the mean over
+  /// axes of (piece RMS / anchor noise)^2, at least 1 [-].
+  std::vector<double> piece_covariance_inflation;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;
