@@ -63,6 +63,9 @@ struct FitData {
   std::vector<Readout> readouts;  // times (+ optional sensor angle)
   std::vector<Readout> angles;    // lunar_angles.csv
   MagnetometerChainConstants constants;
+  /// Per piece magnetometer sigma [V] (empty: constants.sigma everywhere): a piece the model
+  /// misfits carries its own larger noise, so that its readouts keep their weight.
+  std::vector<Eigen::Vector3d> piece_sigma;
   double lunar_lambda_rad = kPi / 2;
   double readout_sigma_g = 1e-3;
   size_t rejected = 0;
@@ -123,6 +126,7 @@ void BuildProblem(const FitData& data, const std::vector<PieceData>& assign, con
     if (!scope.piece_data[k]) continue;
     SegmentBlocks& seg = b->pieces[k];
     MagnetometerChainConstants constants = data.constants;
+    if (k < data.piece_sigma.size()) constants.sigma = data.piece_sigma[k];
     constants.segment_t_ref_s = seg.t_ref_s;
     constants.bias_t_ref_s = b->cal.bias_t_ref_s;
     constants.motor_t_ref_s = b->cal.motor_t_ref_s;
@@ -402,6 +406,7 @@ void JointOptions::Check() const {
   if (hypotheses_full < 1) fail("hypotheses_full must be >= 1");
   if (!(drift_piece_s >= 0.5)) fail("drift_piece_s must be >= 0.5 s");
   if (!(anchor_block_s >= 0.5)) fail("anchor_block_s must be >= 0.5 s");
+  if (!(misfit_limit >= 1.0)) fail("misfit_limit must be >= 1");
   if (!(anchor_trim_factor == 0.0 || anchor_trim_factor >= 1.0))
     fail("anchor_trim_factor must be 0 (off) or >= 1");
   if (!(drift_L_sigma_rad_per_sqrt_s > 0.0) || !(drift_half_cone_sigma_rad_per_sqrt_s > 0.0) ||
@@ -480,6 +485,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   data.constants = MagnetometerChainConstants::FromParams(mp, 0.0, Eigen::Vector3d::Constant(0.003));
   auto curves = std::make_shared<std::array<VendorCurve, 3>>(std::array<VendorCurve, 3>{curve, curve, curve});
   data.constants.curves = curves;
+  Eigen::Vector3d high_band_sum_mG2 = Eigen::Vector3d::Zero(), high_band_count = Eigen::Vector3d::Zero();
   size_t first = static_cast<size_t>(std::lower_bound(mag.t_s.begin(), mag.t_s.end(), t0) - mag.t_s.begin());
   first = std::max(first, static_cast<size_t>(std::max(half, 2)));  // the despike window is +-2
   for (size_t i = first; i + std::max(half, 2) < n && mag.t_s[i] <= t1;
@@ -496,12 +502,34 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     fs.s.measured = filtered;
     fs.s.weight = (uniform && !near_bad) ? 1.0 : 0.0;
     if (fs.s.weight == 0.0) ++data.rejected;
+    if (fs.s.weight > 0.0) {  // the band the low-pass removed, in mG through the curve's slope
+      for (int c = 0; c < 3; ++c) {
+        bool out = false;
+        const double m_mG = curve.FieldFromVolts(filtered(c), &out);
+        const double slope_V_per_mG =
+            (curve.VoltsFromField(m_mG + 1.0) - curve.VoltsFromField(m_mG - 1.0)) / 2.0;
+        if (out || !(std::abs(slope_V_per_mG) > 1e-9)) continue;
+        const double hp_mG = (clean[c][i] - filtered(c)) / slope_V_per_mG;
+        high_band_sum_mG2(c) += hp_mG * hp_mG;
+        high_band_count(c) += 1.0;
+      }
+    }
     const Eigen::Vector3d field_N_mG = env_table.FieldN(fs.s.t_s);
     fs.s.field_NED_mG = NedFromNeu<double>(field_N_mG);
     fs.field_norm_mG = field_N_mG.norm();
     data.mag.push_back(fs);
   }
   if (data.mag.size() < 10 * kBatch) throw InputError("joint estimator: too few magnetometer samples in the window");
+  // The fast line (the motor) the low-pass removed after the vendor curve: its amplitude
+  // sqrt(2) x RMS of the removed band [mG] (white noise there adds ~0.5 mG in quadrature, a few
+  // percent of the report's 27-72 mG); the residual averages the curve over its phase.
+  if (o.model_lowpassed_line) {
+    for (int c = 0; c < 3; ++c) {
+      if (high_band_count(c) > 100.0)
+        data.constants.dither_amplitude_mG(c) = std::sqrt(2.0 * high_band_sum_mG2(c) / high_band_count(c));
+    }
+  }
+  sol.lowpassed_line_amplitude_mG = data.constants.dither_amplitude_mG;
 
   // ---- Lunar data in the window. ----
   for (size_t k = 0; k < bundle.lunar_sensor.size(); ++k) {
@@ -660,27 +688,44 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   for (size_t k = anchor; k-- > 0;) grow(k, k + 1);
   for (size_t k = anchor + 1; k < pieces.size(); ++k) grow(k, k - 1);
 
-  ProblemScope all;
-  all.piece_data.assign(pieces.size(), 1);
-  all.piece_join.assign(pieces.size(), 1);
+  // The drifting pieces are solved with the anchor and the calibration held: where the
+  // torque-free pieces cannot follow the motion, their model errors must not reach the anchor's
+  // attitude or the shared calibration (measured: with everything free, the anchor's error
+  // doubles). The covariance below is still that of the whole problem.
+  ProblemScope drifting;
+  drifting.piece_data.assign(pieces.size(), 1);
+  drifting.piece_join.assign(pieces.size(), 1);
+  drifting.piece_free.assign(pieces.size(), 1);
+  drifting.piece_free[anchor] = 0;
+  drifting.calibration_free = false;
+  ProblemScope all = drifting;
   all.piece_free.assign(pieces.size(), 1);
+  all.calibration_free = true;
   if (pieces.size() > 1) {
     ceres::Problem joint;
-    BuildProblem(data, assign, o, config, all, &best, &joint);
+    BuildProblem(data, assign, o, config, drifting, &best, &joint);
     RunSolver(&joint, o.max_iterations, sparse);
   }
 
   // ---- Noise re-estimated from the residuals, final solve. ----
-  // The noise is the RMS error over all pieces (measured on the anchor alone, its smaller value
-  // lets the pieces the model cannot follow pull the calibration: tried, 4x worse on the anchor);
-  // the pieces that misfit get their own covariance inflation below.
-  data.constants.sigma = MagResidualRms(data, assign, best).cwiseMax(Eigen::Vector3d::Constant(1e-4));
-  // Readout noise re-estimated the same way: the RMS plane residual g at the readouts (a timing
-  // sigma shows as g ~ spin rate x dt), floored at the prior's value / 4.
-  if (!data.readouts.empty()) {
+  // The noise is measured on the anchor (the torque-free part, where a misfit is noise and not a
+  // model error); the pieces that misfit get their own covariance inflation below.
+  data.constants.sigma = MagResidualRms(data, assign, best, static_cast<int>(anchor))
+                             .cwiseMax(Eigen::Vector3d::Constant(1e-4));
+  data.piece_sigma.assign(pieces.size(), data.constants.sigma);
+  for (size_t k = 0; k < pieces.size(); ++k) {
+    const Eigen::Vector3d rms = MagResidualRms(data, assign, best, static_cast<int>(k));
+    if (k != anchor && rms.allFinite()) data.piece_sigma[k] = rms.cwiseMax(data.constants.sigma);
+  }
+  // Readout noise re-estimated on the anchor's readouts: the RMS plane residual g (a timing sigma
+  // shows as g ~ spin rate x dt), floored at the prior's value / 4. Not over all readouts: where
+  // the pieces misfit, a larger sigma would free them about the field, the direction only the
+  // readouts see.
+  if (!assign[anchor].readouts.empty()) {
     double g2 = 0.0;
-    for (const Readout& r : data.readouts) {
-      const ConingParams<double> cp = PieceConing(best.pieces[PieceAt(best.pieces, r.t_s)]);
+    for (size_t ri : assign[anchor].readouts) {
+      const Readout& r = data.readouts[ri];
+      const ConingParams<double> cp = PieceConing(best.pieces[anchor]);
       const Eigen::Matrix3d R = RotationNedFromBody(cp, r.t_s - best.cal.clock[0]);
       const double g = LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0],
                                            Eigen::Vector3d(R.transpose() * r.moon_NED))
@@ -688,7 +733,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       g2 += g * g;
     }
     data.readout_sigma_g =
-        std::max(std::sqrt(g2 / data.readouts.size()), 0.25 * data.readout_sigma_g);
+        std::max(std::sqrt(g2 / assign[anchor].readouts.size()), 0.25 * data.readout_sigma_g);
   }
   // Photometer-derived angles: fold the time uncertainty in through the angle's slow
   // (precession) rate, differenced over one spin period so that the spin's own modulation of an
@@ -704,9 +749,36 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     const double rate = (angle_at(r.t_s + spin_period) - angle_at(r.t_s)) / spin_period;
     r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
   }
+  // Final solves with the re-estimated noise. When the model follows every piece (each one's
+  // error RMS within misfit_limit x the anchor's noise), everything is solved together, so that the
+  // drifting pieces' readouts and direct lunar angles inform the anchor and the calibration.
+  // Otherwise the anchor and the calibration are solved alone, then the drifting pieces with them
+  // held: a piece the model cannot follow must not pull the anchor (measured on the whole A09
+  // window: solving everything together there doubles the anchor's error, by continuity through
+  // the joins and by the shared calibration).
+  bool consistent = true;
+  for (size_t k = 0; k < pieces.size(); ++k) {
+    const double ratio2 = data.piece_sigma[k].cwiseQuotient(data.constants.sigma).squaredNorm() / 3.0;
+    if (k != anchor && ratio2 > o.misfit_limit * o.misfit_limit) consistent = false;
+  }
+  ceres::Solver::Summary best_summary;
+  if (consistent) {
+    ceres::Problem p;
+    BuildProblem(data, assign, o, config, all, &best, &p);
+    best_summary = RunSolver(&p, o.max_iterations, sparse);
+  } else {
+    ceres::Problem anchor_problem;
+    BuildProblem(data, assign, o, config, anchor_scope(1), &best, &anchor_problem);
+    best_summary = RunSolver(&anchor_problem, o.max_iterations, false);
+    ceres::Problem joint;
+    BuildProblem(data, assign, o, config, drifting, &best, &joint);
+    const ceres::Solver::Summary s2 = RunSolver(&joint, o.max_iterations, sparse);
+    if (s2.termination_type != ceres::CONVERGENCE) best_summary = s2;
+  }
+  sol.pieces_consistent = consistent;
+  // The covariance problem holds everything free at the solution.
   ceres::Problem final_problem;
   BuildProblem(data, assign, o, config, all, &best, &final_problem);
-  const ceres::Solver::Summary best_summary = RunSolver(&final_problem, o.max_iterations, sparse);
   sol.seconds_solve = Seconds(t_solve, Clock::now());
   sol.converged = best_summary.termination_type == ceres::CONVERGENCE;
   sol.termination = best_summary.message;
@@ -836,8 +908,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     const double t = t0 + i * step;
     const size_t k = PieceAt(best.pieces, t);
     const SegmentBlocks& p = best.pieces[k];
-    // A piece the model does not follow (error RMS above the anchor's noise) has its covariance
-    // scaled by its reduced chi-square: the honest statement that its errors are not noise.
+    // A piece the model does not follow carries its own noise in the fit (data.piece_sigma), and
+    // its covariance is scaled once more by its reduced chi-square against the anchor's noise: a
+    // misfit is a model error, which the linearised covariance does not see (deliberately
+    // conservative: measured, the errors there are still larger than these sigmas).
     const Eigen::MatrixXd P_piece = piece_inflation[k] *
         cov.block(7 * static_cast<int>(k), 7 * static_cast<int>(k), 7, 7);
     auto axis_at = [&](const std::array<double, 3>& L, const std::array<double, 5>& motion) {
@@ -956,6 +1030,11 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                          k < sol.piece_covariance_inflation.size() ? sol.piece_covariance_inflation[k] : 1.0));
   }
   summary.Set("pieces", std::move(pieces));
+  summary.Set("lowpassed_line_amplitude_mG",
+              JsonValue::NumberArray({sol.lowpassed_line_amplitude_mG(0), sol.lowpassed_line_amplitude_mG(1),
+                                      sol.lowpassed_line_amplitude_mG(2)}));
+  summary.Set("bias_t_ref_s", sol.calibration.bias_t_ref_s);
+  summary.Set("pieces_consistent", sol.pieces_consistent);
   summary.Set("anchor_trimmed_s",
               JsonValue::NumberArray({sol.anchor_trimmed_s[0], sol.anchor_trimmed_s[1]}));
   summary.Set("observability",

@@ -69,6 +69,13 @@ struct JointOptions {
   /// model by more than anchor_trim_factor x the median block's RMS (0: never trim).
   double anchor_trim_factor = 1.5;
   double anchor_block_s = 5.0;
+  /// A drifting piece whose magnetometer error RMS exceeds this x the anchor's noise [-] is a
+  /// misfit: then the anchor and calibration are solved without the drifting pieces (see
+  /// JointSolution::pieces_consistent).
+  double misfit_limit = 1.5;
+  /// Model the fast line the low-pass removed (amplitude from the removed band): the vendor
+  /// curve averaged over its phase (problems/magnetometer_residual.h). Off: the curve alone.
+  bool model_lowpassed_line = true;
   int max_iterations = 60;       ///< Levenberg-Marquardt iterations per solve
   double clock_prior_sigma_s = 0.001;      ///< prior sigma of the lunar clock offset [s]
   double lunar_mu_prior_sigma_deg = 0.25;  ///< prior sigma of the lunar sensor azimuth [deg]
@@ -100,6 +107,11 @@ struct JointSolution {
   std::vector<SegmentBlocks> pieces;   ///< every piece in time order (the anchor among them)
   int anchor_piece = 0;                ///< index of the anchor in pieces
   std::array<double, 2> anchor_trimmed_s{0.0, 0.0};  ///< taken off the anchor's start, end [s]
+  /// True when the model followed every piece and all were solved together; false when some
+  /// piece misfit and the anchor and calibration were solved without the drifting pieces.
+  bool pieces_consistent = true;
+  /// Amplitude of the fast line the low-pass removed, per axis [mG] (0 when not modelled).
+  Eigen::Vector3d lowpassed_line_amplitude_mG = Eigen::Vector3d::Zero();
   CalibrationBlocks calibration;
   std::vector<EstimatedParameter> parameters;
   Observability observability;

@@ -68,6 +68,12 @@ struct MagnetometerChainConstants {
   std::shared_ptr<const std::array<VendorCurve, 3>> curves;
   /// Per-axis noise sigma [V] (kVolts) or [mG] (kFieldMg), > 0.
   Eigen::Vector3d sigma = Eigen::Vector3d::Constant(0.002);
+  /// kVolts on low-passed volts: per-axis amplitude [mG] (>= 0) of a fast line (the ~50 Hz motor)
+  /// that the low-pass removed AFTER the vendor curve. Through the curve's curvature it leaves a
+  /// field-dependent offset; the prediction is then the curve averaged over that line's phase,
+  /// (1/N) sum_n V(m + A sin(theta_n)), theta_n = 2 pi (n + 1/2) / N, N = kDitherPoints. 0: none.
+  Eigen::Vector3d dither_amplitude_mG = Eigen::Vector3d::Zero();
+  static constexpr int kDitherPoints = 8;
 
   /// The constants of a magnetometer parameter set (axes from its mounting, t_refs and motor drift
   /// from its bias and motor), with the Figure 19 curve on all axes.
@@ -109,6 +115,8 @@ struct MagnetometerChainConstants {
       throw InputError("magnetometer residual: bad fixed motor drift (need finite values, period > 0 s)");
     if (output == MagnetometerOutput::kVolts && !curves)
       throw InputError("magnetometer residual: volts output needs the vendor curves of the three axes");
+    if (!dither_amplitude_mG.allFinite() || dither_amplitude_mG.minCoeff() < 0.0)
+      throw InputError("magnetometer residual: the low-passed line amplitudes must be finite and >= 0 mG");
   }
 };
 
@@ -211,8 +219,17 @@ class MagnetometerBatchResidual
       const Vec3 m_mG = gain_axes * field_B_mG + BiasDriftMg(drift, t_s) + MotorInterferenceMg(line, t_s);
       for (int j = 0; j < 3; ++j) {
         if constexpr (kOutput == MagnetometerOutput::kVolts) {
-          error[3 * i + j] = (*constants_.curves)[static_cast<std::size_t>(j)].VoltsFromField(m_mG(j)) -
-                             T(s.measured(j));
+          const VendorCurve& curve = (*constants_.curves)[static_cast<std::size_t>(j)];
+          const double a = constants_.dither_amplitude_mG(j);
+          if (a > 0.0) {
+            constexpr int kN = MagnetometerChainConstants::kDitherPoints;
+            T sum(0.0);
+            for (int n = 0; n < kN; ++n)
+              sum += curve.VoltsFromField(m_mG(j) + a * std::sin(2.0 * kPi * (n + 0.5) / kN));
+            error[3 * i + j] = sum / double(kN) - T(s.measured(j));
+          } else {
+            error[3 * i + j] = curve.VoltsFromField(m_mG(j)) - T(s.measured(j));
+          }
         } else {
           error[3 * i + j] = m_mG(j) - T(s.measured(j));
         }

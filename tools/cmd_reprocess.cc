@@ -31,6 +31,7 @@ struct ReprocessOptions {
   std::uint64_t seed = 1;
   double t_begin_s = -1.0, t_end_s = -1.0;
   bool no_readouts = false, no_angles = false, no_lunar_angles = false;
+  bool no_line_model = false;
   JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
 };
 
@@ -81,6 +82,7 @@ int Run(const ReprocessOptions& o) {
     return 0;
   }
   JointOptions jo = o.joint;
+  jo.model_lowpassed_line = !o.no_line_model;
   jo.t_begin_s = o.t_begin_s;
   jo.t_end_s = o.t_end_s;
   jo.use_readout_times = !o.no_readouts;
@@ -124,6 +126,8 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
       ->capture_default_str();
   cmd->add_option("--hypotheses", o->joint.hypotheses, "joint: initial hypotheses tried")
       ->capture_default_str();
+  cmd->add_flag("--no-line-model", o->no_line_model,
+                "joint: do not model the low-passed motor line through the vendor curve");
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
                   "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
       ->capture_default_str();
