@@ -465,13 +465,21 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     std::vector<double> absd;
     for (size_t i = 2; i + 2 < n; i += 7) absd.push_back(std::abs(d[i]));
     const double scale = 1.4826 * Median(absd);
+    std::vector<char> flagged(n, 0);
     for (size_t i = 0; i < n; ++i) {
       bool out = false;
       curve.FieldFromVolts(v[i], &out);
-      if (out || std::abs(d[i]) > std::max(8.0 * scale, 0.02)) {
-        bad[i] = 1;
-        if (i >= 2 && i + 2 < n) clean[c][i] = v[i] - d[i];
-      }
+      if (out || std::abs(d[i]) > std::max(8.0 * scale, 0.02)) flagged[i] = bad[i] = 1;
+    }
+    // Replacement: the cubic through the two neighbours on each side (weights -1/6, 2/3, 2/3,
+    // -1/6: exact for a cubic; the median of the four misses a 5.7 Hz lateral swing by ~0.03 V at
+    // its peaks, which the 201-tap low-pass would spread over the neighbouring fit samples); the
+    // median when a neighbour is flagged too.
+    for (size_t i = 2; i + 2 < n; ++i) {
+      if (!flagged[i]) continue;
+      const bool neighbours_ok = !flagged[i - 2] && !flagged[i - 1] && !flagged[i + 1] && !flagged[i + 2];
+      clean[c][i] = neighbours_ok ? (-v[i - 2] + 4.0 * v[i - 1] + 4.0 * v[i + 1] - v[i + 2]) / 6.0
+                                  : v[i] - d[i];
     }
   }
   FitData data;

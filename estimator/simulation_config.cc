@@ -160,8 +160,11 @@ void ParseMagnetometer(const YamlNode& n, SimMagnetometerConfig* m) {
 }
 
 void ParseLunar(const YamlNode& n, SimLunarSensorConfig* l) {
-  n.CheckKeys({"timing_sigma_s", "saturation", "schedule_s", "angle_noise_sigma_deg"});
+  n.CheckKeys({"timing_sigma_s", "saturation", "schedule_s", "angle_noise_sigma_deg",
+               "mu_error_sigma_deg", "clock_offset_sigma_s"});
   l->timing_sigma_s = n.NumberOr("timing_sigma_s", 0.0, NumberRule::Closed(0.0, 0.05));
+  l->mu_error_sigma_rad = DegOr(n, "mu_error_sigma_deg", 0.0, NumberRule::Closed(0.0, 30.0));
+  l->clock_offset_sigma_s = n.NumberOr("clock_offset_sigma_s", 0.0, NumberRule::Closed(0.0, 0.1));
   const std::string s = n.StringOr("saturation", "never");
   if (s == "always") {
     l->saturation = SimLunarSensorConfig::Saturation::kAlways;
@@ -422,7 +425,9 @@ std::string SimulationConfigToYaml(const SimulationConfig& c) {
   y << "  jitter_sigma_s: " << N(m.jitter_sigma_s) << "\n";
   y << "  vendor_curve: " << (m.linear_vendor_curve ? "linear" : "flight") << "\n";
   const SimLunarSensorConfig& l = c.lunar_sensor;
-  y << "lunar_sensor:\n  timing_sigma_s: " << N(l.timing_sigma_s) << "\n  saturation: "
+  y << "lunar_sensor:\n  timing_sigma_s: " << N(l.timing_sigma_s)
+    << "\n  mu_error_sigma_deg: " << Deg(l.mu_error_sigma_rad)
+    << "\n  clock_offset_sigma_s: " << N(l.clock_offset_sigma_s) << "\n  saturation: "
     << (l.saturation == SimLunarSensorConfig::Saturation::kAlways
             ? "always"
             : l.saturation == SimLunarSensorConfig::Saturation::kNever ? "never" : "schedule")

@@ -80,6 +80,12 @@ struct SimLunarSensorConfig {
   Saturation saturation = Saturation::kNever;
   std::vector<TimeInterval> schedule;  ///< kSchedule: intervals when angles are output [s]
   double angle_noise_sigma_rad = 0.0;  ///< Gaussian error added before quantisation [rad]
+  /// Per flight (seed): the true mounting azimuth mu is the flight config's + this x N(0,1) [rad]
+  /// (the bundle's flight.yaml keeps the nominal: an analyst never knows the mounting exactly).
+  double mu_error_sigma_rad = 0.0;
+  /// Per flight (seed): a clock offset of this x N(0,1) [s] added to every readout time, on top
+  /// of faults.lunar_clock_offset_s.
+  double clock_offset_sigma_s = 0.0;
 };
 
 /// One photometer's response (key `photometers.<name>`); the mounting is the flight config's.

@@ -30,6 +30,7 @@ enum Stream : std::uint32_t {
   kStreamGyroDropouts = 6,
   kStreamGyroSpikes = 7,
   kStreamLunarAngleError = 8,
+  kStreamLunarMounting = 9,
   kStreamPhotometer0 = 100,  // + photometer index
 };
 
@@ -564,7 +565,14 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
   // ---- 4. Lunar sensor. ----
   LunarSensorParams lp;
   lp.lambda_rad = flight.instruments.lunar_sensor.lambda_rad;
-  lp.mu_rad = flight.instruments.lunar_sensor.mu_rad;
+  // Per-flight mounting azimuth and clock errors (their own stream: the other draws do not move).
+  std::mt19937_64 mount_rng = MakeStream(seed, kStreamLunarMounting);
+  std::normal_distribution<double> mount_normal(0.0, 1.0);
+  const double mu_error_rad = cfg.lunar_sensor.mu_error_sigma_rad * mount_normal(mount_rng);
+  const double clock_error_s = cfg.lunar_sensor.clock_offset_sigma_s * mount_normal(mount_rng);
+  lp.mu_rad = flight.instruments.lunar_sensor.mu_rad + mu_error_rad;
+  LunarSensorParams lp_nominal = lp;  // the photometers share the NOMINAL azimuth (section 2.2)
+  lp_nominal.mu_rad = flight.instruments.lunar_sensor.mu_rad;
   lp.min_angle_rad = flight.lunar_sensor.angle_min_rad;
   lp.max_angle_rad = flight.lunar_sensor.angle_max_rad;
   lp.resolution_rad = flight.lunar_sensor.resolution_rad;
@@ -581,7 +589,7 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
   LunarReadouts readouts;
   for (const LunarReadout& r : result.true_readouts) {
     const double z_t = normal(lunar_rng), z_a = normal(lunar_rng);  // two draws per readout, always
-    const double t = r.t_s + lc.timing_sigma_s * z_t + cfg.faults.lunar_clock_offset_s;
+    const double t = r.t_s + lc.timing_sigma_s * z_t + cfg.faults.lunar_clock_offset_s + clock_error_s;
     const LunarReading reading = lunar.Read(r.angle_rad + lc.angle_noise_sigma_rad * z_a);
     bool output_angle = !reading.saturated;
     if (lc.saturation == SimLunarSensorConfig::Saturation::kAlways) output_angle = false;
@@ -648,7 +656,7 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
       PhotometerPeakOptions po;
       po.threshold = pc.peak_threshold;
       po.min_separation_s = pc.peak_min_separation_s;
-      po.tilt_toward_nose_rad = PhotometerTiltTowardNoseRad(pp, lp);
+      po.tilt_toward_nose_rad = PhotometerTiltTowardNoseRad(pp, lp_nominal);
       po.sigma_angle_rad = pc.angle_sigma_rad;
       po.sigma_t_s = pc.time_sigma_s;
       const auto peaks = ReadPhotometerPeaks(series.t_s, series.values.back(), po);
@@ -850,7 +858,9 @@ SimulationResult Simulate(const SimulationConfig& config_in, const FlightConfig&
   tp.Set("magnetometer", mag_json);
   JsonValue lun = JsonValue::MakeObject();
   lun.Set("timing_sigma_s", lc.timing_sigma_s)
-      .Set("clock_offset_s", fc.lunar_clock_offset_s)
+      .Set("clock_offset_s", fc.lunar_clock_offset_s + clock_error_s)
+      .Set("mu_true_deg", RadToDeg(lp.mu_rad))
+      .Set("mu_error_deg", RadToDeg(mu_error_rad))
       .Set("angle_noise_sigma_deg", RadToDeg(lc.angle_noise_sigma_rad))
       .Set("true_readouts", result.true_readouts.size())
       .Set("readouts_with_angle", result.bundle.lunar_sensor.CountWithAngle());

@@ -53,6 +53,8 @@ magnetometer:                 # Schonstedt RAM-5C; mounting, 333/s and Figure 19
 
 lunar_sensor:                 # Bayshore LS-11-DR-2 (section 2.1): range, 2 deg resolution from the flight config
   timing_sigma_s: 0.0005      # readout-time error [s] (ASSUMED)
+  mu_error_sigma_deg: 0.25    # per flight, the true mounting azimuth differs from the config's by this x N(0,1) [deg] (ASSUMED: no mounting is known exactly)
+  clock_offset_sigma_s: 0.001 # per flight, a lunar clock offset of this x N(0,1) [s] (ASSUMED)
   saturation: schedule        # saturated nearly all flight (section 3); angles only around Figure 29's times
   schedule_s: [[337.9, 347.5]]   # [s] after launch (Figure 29: 338.02-347.35 s with the flight's launch epoch)
   angle_noise_sigma_deg: 0.5  # [deg] before the 2 deg quantisation (+-1 deg accuracy, section 2.1)

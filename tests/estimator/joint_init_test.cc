@@ -34,6 +34,10 @@ SimulationResult RunSim(const SimSetup& s) {
   c.photometers.enabled = false;
   if (s.noise_sigma_V >= 0.0) c.magnetometer.noise_sigma_V = s.noise_sigma_V;
   if (s.motor) c.magnetometer.motor_enabled = true;
+  // The brief's bounds are for the geometry alone: the nominal lunar mounting and clock (the
+  // estimator's priors absorb their per-flight errors later, not the initialisation).
+  c.lunar_sensor.mu_error_sigma_rad = 0.0;
+  c.lunar_sensor.clock_offset_sigma_s = 0.0;
   return Simulate(c, LoadFlightConfig(c.FlightPath()), s.seed);
 }
 
