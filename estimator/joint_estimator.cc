@@ -455,31 +455,47 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const size_t n = mag.size();
   std::vector<char> bad(n, 0);
   std::vector<std::vector<double>> clean(3);
+  // Spikes are found against a prediction from the two neighbours on each side that is exact for
+  // a linear trend plus a sinusoid at the motor line's frequency (the config's, else the report's
+  // ~50 Hz): y = v[i-2] - w1 (v[i-1] + v[i+1]) + w0 v[i] + v[i+2], w1 = 2 + 2c, w0 = 2 + 4c,
+  // c = cos(2 pi f dt), the product of the two annihilators (1 - 2z + z^2)(1 - 2c z + z^2). The
+  // motor line (up to 0.3 V at 6.7 samples per cycle) hides 0.5 V spikes from a median test; the
+  // 5.7 Hz spin leaves ~0.01 V here. A spike a at i gives y/w0 = a at i and 0.73 a, 0.23 a beside
+  // it: flagged where |y/w0| exceeds 8 robust sigmas (at least 0.02 V) and is a local maximum;
+  // the flagged value is replaced by the one that makes y = 0 (the median of the four
+  // neighbours when one of them is flagged too).
+  double f_line_hz = 50.0;
+  if (config.magnetometer.motor_interference && config.magnetometer.motor_interference->frequency_hz > 0.0)
+    f_line_hz = config.magnetometer.motor_interference->frequency_hz;
+  const double c_line = std::cos(2.0 * kPi * f_line_hz * dt);
+  const double w1 = 2.0 + 2.0 * c_line, w0 = 2.0 + 4.0 * c_line;
+  const bool annihilate = std::abs(w0) > 0.5;
   for (int c = 0; c < 3; ++c) {
     const std::vector<double>& v = *channels[c];
     clean[c] = v;
-    std::vector<double> d(n, 0.0);
+    std::vector<double> d(n, 0.0), med(n, 0.0);
     for (size_t i = 2; i + 2 < n; ++i) {
-      d[i] = v[i] - Median({v[i - 2], v[i - 1], v[i + 1], v[i + 2]});
+      med[i] = Median({v[i - 2], v[i - 1], v[i + 1], v[i + 2]});
+      d[i] = annihilate ? (v[i - 2] - w1 * (v[i - 1] + v[i + 1]) + w0 * v[i] + v[i + 2]) / w0
+                        : v[i] - med[i];
     }
     std::vector<double> absd;
     for (size_t i = 2; i + 2 < n; i += 7) absd.push_back(std::abs(d[i]));
-    const double scale = 1.4826 * Median(absd);
+    const double limit = std::max(8.0 * 1.4826 * Median(absd), 0.02);
     std::vector<char> flagged(n, 0);
     for (size_t i = 0; i < n; ++i) {
       bool out = false;
       curve.FieldFromVolts(v[i], &out);
-      if (out || std::abs(d[i]) > std::max(8.0 * scale, 0.02)) flagged[i] = bad[i] = 1;
+      const bool peak = i >= 3 && i + 3 < n && std::abs(d[i]) >= std::abs(d[i - 1]) &&
+                        std::abs(d[i]) >= std::abs(d[i + 1]);
+      if (out || (peak && std::abs(d[i]) > limit)) flagged[i] = bad[i] = 1;
     }
-    // Replacement: the cubic through the two neighbours on each side (weights -1/6, 2/3, 2/3,
-    // -1/6: exact for a cubic; the median of the four misses a 5.7 Hz lateral swing by ~0.03 V at
-    // its peaks, which the 201-tap low-pass would spread over the neighbouring fit samples); the
-    // median when a neighbour is flagged too.
     for (size_t i = 2; i + 2 < n; ++i) {
       if (!flagged[i]) continue;
       const bool neighbours_ok = !flagged[i - 2] && !flagged[i - 1] && !flagged[i + 1] && !flagged[i + 2];
-      clean[c][i] = neighbours_ok ? (-v[i - 2] + 4.0 * v[i - 1] + 4.0 * v[i + 1] - v[i + 2]) / 6.0
-                                  : v[i] - d[i];
+      clean[c][i] = neighbours_ok && annihilate
+                        ? -(v[i - 2] - w1 * (v[i - 1] + v[i + 1]) + v[i + 2]) / w0
+                        : med[i];
     }
   }
   FitData data;

@@ -123,6 +123,27 @@ TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
   EXPECT_LT(trimmed_rms, rigid_rms);
 }
 
+TEST(JointEstimator, SpikesUnderTheMotorLineAreFoundAndReplaced) {
+  // 1% of the values spiked by +-0.5 V, under the preset's 50 Hz motor line (up to 0.3 V): a
+  // median test does not see them (measured: 10 of ~600 found, residuals 0.022 V); the
+  // motor-line-annihilating prediction does. Bounds: measured 899 rejected fit samples and
+  // residuals <= 0.0038 V (clean 0.0011-0.0016 V) on seed 1, 130-190 s.
+  SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
+  c.span = {120.0, 200.0};
+  c.photometers.enabled = false;
+  c.faults.spike_fraction = 0.01;
+  const SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
+  ASSERT_GT(sim.faults.spiked_values, 500u);
+  JointOptions o;
+  o.t_begin_s = 140.0;
+  o.t_end_s = 170.0;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  EXPECT_GT(sol.magnetometer_rejected, 200u);
+  EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.006);
+  const Evaluation ev = EvaluateAttitude(sim.bundle, sol.attitude);
+  EXPECT_LT(ev.window.axis_rms_deg, 0.6);
+}
+
 TEST(JointEstimator, BadOptionsAreInputErrors) {
   JointOptions o;
   o.decimation = 0;
