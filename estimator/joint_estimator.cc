@@ -725,6 +725,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   ProblemScope all = drifting;
   all.piece_free.assign(pieces.size(), 1);
   all.calibration_free = true;
+  drifting.piece_data[anchor] = 0;  // held: its data would only add a constant cost
+
   if (pieces.size() > 1) {
     ceres::Problem joint;
     BuildProblem(data, assign, o, config, drifting, &best, &joint);
