@@ -241,7 +241,10 @@ def truth_calibration(truth, t_ref_est, lunar_mu_rad):
     for k in range(9):
         out[f"induced.b{k + 1}"] = float(flat[k])
     out["clock_s"] = float(truth.get("lunar_sensor", {}).get("clock_offset_s", 0.0))
-    if lunar_mu_rad is not None:
+    mu_true_deg = truth.get("lunar_sensor", {}).get("mu_true_deg")
+    if mu_true_deg is not None:  # the per-flight true mounting azimuth (simulator mu_error_sigma_deg)
+        out["lunar_mu_rad"] = math.radians(float(mu_true_deg))
+    elif lunar_mu_rad is not None:
         out["lunar_mu_rad"] = lunar_mu_rad
     return out, {"t_ref_true_s": tr, "d_s": d}
 
