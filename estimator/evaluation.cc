@@ -10,6 +10,7 @@
 #include "estimator/bundle.h"
 #include "estimator/environment.h"
 #include "estimator/flight_config.h"
+#include "estimator/signal.h"
 #include "models/errors.h"
 #include "models/frames.h"
 #include "models/trajectory.h"
@@ -25,15 +26,6 @@ struct EpochError {
   double sigma_rad = NAN;       // predicted sigma_axis
   double chi2 = NAN;            // e^T P^-1 e
 };
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double pos = p * (v.size() - 1);
-  const size_t i = static_cast<size_t>(std::floor(pos));
-  const size_t j = std::min(i + 1, v.size() - 1);
-  return v[i] + (pos - i) * (v[j] - v[i]);
-}
 
 ErrorStats Summarise(const std::string& name, double t0, double t1,
                      const std::vector<EpochError>& all) {

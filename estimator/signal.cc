@@ -1,6 +1,7 @@
 // \brief Signal-processing helpers (see signal.h).
 #include "estimator/signal.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "models/frames.h"
@@ -21,6 +22,15 @@ std::vector<double> LowpassKernel(double cutoff_hz, double sample_rate_hz, int h
   }
   for (double& v : h) v /= sum;
   return h;
+}
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const double pos = p * static_cast<double>(v.size() - 1);
+  const size_t i = static_cast<size_t>(std::floor(pos));
+  const size_t j = std::min(i + 1, v.size() - 1);
+  return v[i] + (pos - static_cast<double>(i)) * (v[j] - v[i]);
 }
 
 }  // namespace spinaxis

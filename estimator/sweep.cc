@@ -29,6 +29,7 @@
 #include "estimator/evaluation.h"
 #include "estimator/json.h"
 #include "estimator/simulator.h"
+#include "estimator/signal.h"
 #include "models/errors.h"
 
 namespace spinaxis {
@@ -113,15 +114,6 @@ std::string OneLine(std::string s) {
 }
 
 bool SameDouble(double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; }
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double pos = p * (v.size() - 1);
-  const size_t i = static_cast<size_t>(std::floor(pos));
-  const size_t j = std::min(i + 1, v.size() - 1);
-  return v[i] + (pos - i) * (v[j] - v[i]);
-}
 
 std::tuple<size_t, size_t, std::string> KeyOf(const TrialRecord& r) {
   return {r.cell, r.trial, r.method};

@@ -13,14 +13,12 @@
 #include <memory>
 #include <string>
 
-#include <yaml-cpp/yaml.h>
-
 #include "estimator/bundle.h"
 #include "estimator/gyro_fusion.h"
 #include "estimator/gyro_pipeline.h"
-#include "estimator/simulator.h"
 #include "models/errors.h"
 #include "tools/commands.h"
+#include "tools/flight_input.h"
 
 namespace spinaxis::cli {
 namespace {
@@ -38,36 +36,9 @@ struct GyroCliOptions {
   double knot_spacing_s = 2.0;
 };
 
-FlightBundle ResolveInput(const GyroCliOptions& o, std::string* origin) {
-  const fs::path in(o.input);
-  if (fs::is_directory(in)) {
-    *origin = "bundle " + o.input;
-    return LoadBundle(o.input);
-  }
-  if (!fs::exists(in)) throw InputError(o.input + ": no such bundle folder or YAML file");
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(o.input);
-  } catch (const YAML::Exception& e) {
-    throw InputError(o.input + ": not readable YAML: " + e.what());
-  }
-  fs::path experiment;
-  if (root.IsMap() && root["flight"] && root["flight"].IsScalar()) {
-    experiment = in;
-  } else {
-    experiment = in.parent_path() / "sim" / in.filename();
-    if (!fs::exists(experiment)) {
-      throw InputError(o.input + ": a flight description without telemetry; give a bundle folder, or provide "
-                       "its simulation experiment " + experiment.string());
-    }
-  }
-  *origin = "simulated from " + experiment.string() + " (seed " + std::to_string(o.seed) + ")";
-  return SimulateFile(experiment.string(), o.seed).bundle;
-}
-
 int Run(const GyroCliOptions& o) {
   std::string origin;
-  const FlightBundle bundle = ResolveInput(o, &origin);
+  const FlightBundle bundle = ResolveFlightInput(o.input, o.seed, &origin);
   GyroPipelineOptions po;
   po.t_begin_s = o.t_begin_s;
   po.t_end_s = o.t_end_s;

@@ -10,14 +10,12 @@
 #include <memory>
 #include <string>
 
-#include <yaml-cpp/yaml.h>
-
 #include "estimator/bundle.h"
 #include "estimator/joint_estimator.h"
 #include "estimator/legacy_method.h"
-#include "estimator/simulator.h"
 #include "models/errors.h"
 #include "tools/commands.h"
+#include "tools/flight_input.h"
 
 namespace spinaxis::cli {
 namespace {
@@ -35,41 +33,12 @@ struct ReprocessOptions {
   JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
 };
 
-// The bundle to reprocess and where it came from.
-FlightBundle ResolveInput(const ReprocessOptions& o, std::string* origin) {
-  const fs::path in(o.input);
-  if (fs::is_directory(in)) {
-    *origin = "bundle " + o.input;
-    return LoadBundle(o.input);
-  }
-  if (!fs::exists(in)) throw InputError(o.input + ": no such bundle folder or YAML file");
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(o.input);
-  } catch (const YAML::Exception& e) {
-    throw InputError(o.input + ": not readable YAML: " + e.what());
-  }
-  fs::path experiment;
-  if (root.IsMap() && root["flight"] && root["flight"].IsScalar()) {
-    experiment = in;  // a simulation experiment
-  } else {
-    experiment = in.parent_path() / "sim" / in.filename();
-    if (!fs::exists(experiment)) {
-      throw InputError(o.input + ": a flight description without telemetry; give a bundle folder, "
-                       "or provide the embedded flight's experiment " + experiment.string());
-    }
-  }
-  *origin = "simulated from " + experiment.string() + " (seed " + std::to_string(o.seed) + ")";
-  SimulationResult sim = SimulateFile(experiment.string(), o.seed);
-  return sim.bundle;
-}
-
 int Run(const ReprocessOptions& o) {
   if (o.method != "joint" && o.method != "legacy") {
     throw InputError("--method " + o.method + ": expected joint or legacy");
   }
   std::string origin;
-  const FlightBundle bundle = ResolveInput(o, &origin);
+  const FlightBundle bundle = ResolveFlightInput(o.input, o.seed, &origin);
   if (o.method == "legacy") {
     LegacyOptions lo;
     lo.t_begin_s = o.t_begin_s;
