@@ -58,7 +58,7 @@ CHI2_95_2DOF = 5.991
 
 
 def default_spinaxis():
-    for d in ("build-bench", "build"):
+    for d in ("build",):
         p = os.path.join(REPO, d, "tools", "spinaxis")
         if os.path.exists(p):
             return p

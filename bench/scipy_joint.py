@@ -51,7 +51,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def default_spinaxis():
-    for d in ("build-bench", "build"):
+    for d in ("build",):
         p = os.path.join(REPO, d, "tools", "spinaxis")
         if os.path.exists(p):
             return p
