@@ -13,6 +13,8 @@
 #include <ceres/ceres.h>
 
 #include "estimator/environment.h"
+#include "estimator/joint_data.h"
+#include "estimator/joint_dynamic.h"
 #include "estimator/joint_init.h"
 #include "estimator/preprocess.h"
 #include "estimator/signal.h"
@@ -29,6 +31,10 @@
 namespace spinaxis {
 namespace {
 
+using joint_detail::FitData;
+using joint_detail::FitSample;
+using joint_detail::Readout;
+
 constexpr int kBatch = 16;
 using Clock = std::chrono::steady_clock;
 
@@ -42,34 +48,6 @@ double Median(std::vector<double> v) {
   std::nth_element(v.begin(), v.begin() + m, v.end());
   return v[m];
 }
-
-// One low-passed, decimated magnetometer sample ready for the residual.
-struct FitSample {
-  MagnetometerResidualSample s;
-  double field_norm_mG = 0.0;
-};
-
-struct Readout {
-  double t_s = 0.0;
-  Eigen::Vector3d moon_NED;
-  double angle_rad = NAN;  // measured angle, NaN: time only
-  double sigma_angle_rad = NAN;
-  double sigma_t_s = 0.0;  // time uncertainty of a photometer-derived angle [s]
-};
-
-// Everything a solve needs besides the blocks.
-struct FitData {
-  std::vector<FitSample> mag;
-  std::vector<Readout> readouts;  // times (+ optional sensor angle)
-  std::vector<Readout> angles;    // lunar_angles.csv
-  MagnetometerChainConstants constants;
-  /// Per piece magnetometer sigma [V] (empty: constants.sigma everywhere): a piece the model
-  /// misfits carries its own larger noise, so that its readouts keep their weight.
-  std::vector<Eigen::Vector3d> piece_sigma;
-  double lunar_lambda_rad = kPi / 2;
-  double readout_sigma_g = 1e-3;
-  size_t rejected = 0;
-};
 
 // One piece of the piecewise coning model: a torque-free closed form over [t_begin, t_end).
 struct Blocks {
@@ -206,54 +184,13 @@ void BuildProblem(const FitData& data, const std::vector<PieceData>& assign, con
       problem->SetParameterBlockConstant(b->pieces[k].motion.data());
     }
   }
-  // Priors on weakly observable calibration terms (file comment of joint_estimator.h).
-  Eigen::Matrix<double, 9, 1> bias_mean = Eigen::Matrix<double, 9, 1>::Zero();
-  Eigen::Matrix<double, 9, 1> bias_sigma;
-  for (int i = 0; i < 3; ++i) {
-    bias_sigma(i) = 200.0;  // c0 [mG]: essentially free
-    bias_sigma(3 + i) = o.bias_rate_prior_sigma_mG_per_s;
-    bias_sigma(6 + i) = o.bias_accel_prior_sigma_mG_per_s2;
-  }
-  if (scope.calibration_free) {
-    problem->AddResidualBlock(GaussianPrior<9>::CreateDiagonal(bias_mean, bias_sigma), nullptr,
-                              b->cal.bias.data());
-    problem->AddResidualBlock(
-        GaussianPrior<9>::CreateDiagonal(Eigen::Matrix<double, 9, 1>::Zero(),
-                                         Eigen::Matrix<double, 9, 1>::Constant(o.induced_prior_sigma)),
-        nullptr, b->cal.induced.data());
-  }
-  if (problem->HasParameterBlock(b->cal.clock.data()) && scope.calibration_free) {
-    problem->AddResidualBlock(
-        GaussianPrior<1>::CreateDiagonal(Eigen::Matrix<double, 1, 1>::Zero(),
-                                         Eigen::Matrix<double, 1, 1>(o.clock_prior_sigma_s)),
-        nullptr, b->cal.clock.data());
-    problem->AddResidualBlock(
-        GaussianPrior<1>::CreateDiagonal(
-            Eigen::Matrix<double, 1, 1>(config.instruments.lunar_sensor.mu_rad),
-            Eigen::Matrix<double, 1, 1>(DegToRad(o.lunar_mu_prior_sigma_deg))),
-        nullptr, b->cal.lunar_mu.data());
-  }
+  if (scope.calibration_free) joint_detail::AddCalibrationPriors(o, config, &b->cal, problem);
   if (!scope.calibration_free) {
     for (double* blk : {b->cal.bias.data(), b->cal.induced.data(), b->cal.clock.data(),
                         b->cal.lunar_mu.data()})
       if (problem->HasParameterBlock(blk)) problem->SetParameterBlockConstant(blk);
   }
   if (problem->HasParameterBlock(b->cal.motor.data())) problem->SetParameterBlockConstant(b->cal.motor.data());
-}
-
-ceres::Solver::Summary RunSolver(ceres::Problem* problem, int max_iterations, bool sparse) {
-  ceres::Solver::Options so;
-  so.linear_solver_type = sparse ? ceres::SPARSE_NORMAL_CHOLESKY : ceres::DENSE_NORMAL_CHOLESKY;
-  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  so.initial_trust_region_radius = 1e6;
-  so.max_num_iterations = max_iterations;
-  so.function_tolerance = 1e-10;
-  so.parameter_tolerance = 1e-10;
-  so.num_threads = 1;
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, problem, &summary);
-  return summary;
 }
 
 // Names of the free tangent coordinates of one piece and of the calibration, in covariance order.
@@ -407,6 +344,15 @@ void JointOptions::Check() const {
   if (!(drift_piece_s >= 0.5)) fail("drift_piece_s must be >= 0.5 s");
   if (!(anchor_block_s >= 0.5)) fail("anchor_block_s must be >= 0.5 s");
   if (!(misfit_limit >= 1.0)) fail("misfit_limit must be >= 1");
+  if (!(dynamic_node_s >= 0.2 && dynamic_node_s <= 60.0)) fail("dynamic_node_s must be in [0.2, 60] s");
+  if (!(dynamic_step_s >= 1e-3 && dynamic_step_s <= 0.5)) fail("dynamic_step_s must be in [0.001, 0.5] s");
+  if (!(dynamic_h_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_rad_s_per_sqrt_s)))
+    fail("dynamic_h_sigma_rad_s_per_sqrt_s must be finite and > 0");
+  if (!(dynamic_n_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_n_sigma_rad_s_per_sqrt_s)))
+    fail("dynamic_n_sigma_rad_s_per_sqrt_s must be finite and > 0");
+  if (dynamic_grow_window < 1 || dynamic_grow_stride < 1) fail("dynamic_grow_window and _stride must be >= 1");
+  if (!(aero_scale_prior_sigma > 0.0) || !(aero_curvature_prior_sigma > 0.0))
+    fail("the aero prior sigmas must be > 0");
   if (!(anchor_trim_factor == 0.0 || anchor_trim_factor >= 1.0))
     fail("anchor_trim_factor must be 0 (off) or >= 1");
   if (!(drift_L_sigma_rad_per_sqrt_s > 0.0) || !(drift_half_cone_sigma_rad_per_sqrt_s > 0.0) ||
@@ -554,6 +500,15 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     }
   }
   sol.lowpassed_line_amplitude_mG = data.constants.dither_amplitude_mG;
+  // The averaged curve tabulated once per axis (1 mG rows, PCHIP): the residual then evaluates
+  // one curve per axis instead of kDitherPoints (the same prediction to ~1e-6 V).
+  if (data.constants.dither_amplitude_mG.maxCoeff() > 0.0) {
+    constexpr int kN = MagnetometerChainConstants::kDitherPoints;
+    const Eigen::Vector3d a = data.constants.dither_amplitude_mG;
+    data.constants.curves = std::make_shared<std::array<VendorCurve, 3>>(std::array<VendorCurve, 3>{
+        curve.Dithered(a(0), kN, 1.0), curve.Dithered(a(1), kN, 1.0), curve.Dithered(a(2), kN, 1.0)});
+    data.constants.dither_amplitude_mG.setZero();
+  }
 
   // ---- Lunar data in the window. ----
   for (size_t k = 0; k < bundle.lunar_sensor.size(); ++k) {
@@ -631,7 +586,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     data.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
     ceres::Problem coarse;
     BuildProblem(data, assign, o, config, anchor_scope(8), &c.b, &coarse);
-    const ceres::Solver::Summary s = RunSolver(&coarse, o.max_iterations, false);
+    const ceres::Solver::Summary s = joint_detail::RunJointSolver(&coarse, o.max_iterations, false);
     if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
     candidates.push_back(std::move(c));
   }
@@ -645,7 +600,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     Blocks b = candidates[h].b;
     ceres::Problem full;
     BuildProblem(data, assign, o, config, anchor_scope(1), &b, &full);
-    const ceres::Solver::Summary s = RunSolver(&full, o.max_iterations, false);
+    const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
     if (s.IsSolutionUsable() && s.final_cost < best_cost) {
       best_cost = s.final_cost;
       best = b;
@@ -691,7 +646,53 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     assign = AssignData(data, pieces);
     ceres::Problem p;
     BuildProblem(data, assign, o, config, anchor_scope(1), &best, &p);
-    RunSolver(&p, o.max_iterations, false);
+    joint_detail::RunJointSolver(&p, o.max_iterations, false);
+  }
+
+  // Readout noise re-estimated on the anchor's readouts and the photometer angles' time sigma
+  // folded in (both on the current solution).
+  auto estimate_lunar_noise = [&](bool anchor_only) {
+    // Readout noise re-estimated on the anchor's readouts: the RMS plane residual g (a timing sigma
+    // shows as g ~ spin rate x dt), floored at the prior's value / 4. Not over all readouts: where
+    // the pieces misfit, a larger sigma would free them about the field, the direction only the
+    // readouts see.
+    if (!assign[anchor].readouts.empty()) {
+      double g2 = 0.0;
+      for (size_t ri : assign[anchor].readouts) {
+        const Readout& r = data.readouts[ri];
+        const ConingParams<double> cp = PieceConing(best.pieces[anchor]);
+        const Eigen::Matrix3d R = RotationNedFromBody(cp, r.t_s - best.cal.clock[0]);
+        const double g = LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0],
+                                             Eigen::Vector3d(R.transpose() * r.moon_NED))
+                             .plane_residual;
+        g2 += g * g;
+      }
+      data.readout_sigma_g =
+          std::max(std::sqrt(g2 / assign[anchor].readouts.size()), 0.25 * data.readout_sigma_g);
+    }
+    // Photometer-derived angles: fold the time uncertainty in through the angle's slow
+    // (precession) rate, differenced over one spin period so that the spin's own modulation of an
+    // out-of-plane Moon does not enter.
+    for (Readout& r : data.angles) {
+      const SegmentBlocks& piece = best.pieces[anchor_only ? anchor : PieceAt(best.pieces, r.t_s)];
+      const ConingParams<double> cp = PieceConing(piece);
+      const double spin_period = 2 * kPi / std::max(std::abs(piece.motion[2]), 1e-3);
+      auto angle_at = [&](double t) {
+        const Eigen::Vector3d moon_B = RotationNedFromBody(cp, t).transpose() * r.moon_NED;
+        return LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0], moon_B).angle_rad;
+      };
+      const double rate = (angle_at(r.t_s + spin_period) - angle_at(r.t_s)) / spin_period;
+      r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
+    }
+  };
+  if (o.dynamics) {
+    data.constants.sigma = MagResidualRms(data, assign, best, static_cast<int>(anchor))
+                               .cwiseMax(Eigen::Vector3d::Constant(1e-4));
+    estimate_lunar_noise(true);  // the anchor's motion stands in where the pieces are not solved
+    sol.seconds_solve = Seconds(t_solve, Clock::now());
+    joint_detail::SolveDynamicWindow(data, config, *trajectory, o, best.pieces[anchor], best.cal, &sol);
+    sol.seconds_total = Seconds(t_start, Clock::now());
+    return sol;
   }
 
   // ---- Outward continuation: each drifting piece starts as its neighbour's motion continued,
@@ -707,7 +708,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     sc.calibration_free = false;
     ceres::Problem p;
     BuildProblem(data, assign, o, config, sc, &best, &p);
-    RunSolver(&p, o.max_iterations, false);
+    joint_detail::RunJointSolver(&p, o.max_iterations, false);
   };
   for (size_t k = anchor; k-- > 0;) grow(k, k + 1);
   for (size_t k = anchor + 1; k < pieces.size(); ++k) grow(k, k - 1);
@@ -730,7 +731,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   if (pieces.size() > 1) {
     ceres::Problem joint;
     BuildProblem(data, assign, o, config, drifting, &best, &joint);
-    RunSolver(&joint, o.max_iterations, sparse);
+    joint_detail::RunJointSolver(&joint, o.max_iterations, sparse);
   }
 
   // ---- Noise re-estimated from the residuals, final solve. ----
@@ -743,38 +744,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     const Eigen::Vector3d rms = MagResidualRms(data, assign, best, static_cast<int>(k));
     if (k != anchor && rms.allFinite()) data.piece_sigma[k] = rms.cwiseMax(data.constants.sigma);
   }
-  // Readout noise re-estimated on the anchor's readouts: the RMS plane residual g (a timing sigma
-  // shows as g ~ spin rate x dt), floored at the prior's value / 4. Not over all readouts: where
-  // the pieces misfit, a larger sigma would free them about the field, the direction only the
-  // readouts see.
-  if (!assign[anchor].readouts.empty()) {
-    double g2 = 0.0;
-    for (size_t ri : assign[anchor].readouts) {
-      const Readout& r = data.readouts[ri];
-      const ConingParams<double> cp = PieceConing(best.pieces[anchor]);
-      const Eigen::Matrix3d R = RotationNedFromBody(cp, r.t_s - best.cal.clock[0]);
-      const double g = LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0],
-                                           Eigen::Vector3d(R.transpose() * r.moon_NED))
-                           .plane_residual;
-      g2 += g * g;
-    }
-    data.readout_sigma_g =
-        std::max(std::sqrt(g2 / assign[anchor].readouts.size()), 0.25 * data.readout_sigma_g);
-  }
-  // Photometer-derived angles: fold the time uncertainty in through the angle's slow
-  // (precession) rate, differenced over one spin period so that the spin's own modulation of an
-  // out-of-plane Moon does not enter.
-  for (Readout& r : data.angles) {
-    const SegmentBlocks& piece = best.pieces[PieceAt(best.pieces, r.t_s)];
-    const ConingParams<double> cp = PieceConing(piece);
-    const double spin_period = 2 * kPi / std::max(std::abs(piece.motion[2]), 1e-3);
-    auto angle_at = [&](double t) {
-      const Eigen::Vector3d moon_B = RotationNedFromBody(cp, t).transpose() * r.moon_NED;
-      return LunarSensorGeometry(data.lunar_lambda_rad, best.cal.lunar_mu[0], moon_B).angle_rad;
-    };
-    const double rate = (angle_at(r.t_s + spin_period) - angle_at(r.t_s)) / spin_period;
-    r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
-  }
+  estimate_lunar_noise(false);
   // Final solves with the re-estimated noise. When the model follows every piece (each one's
   // error RMS within misfit_limit x the anchor's noise), everything is solved together, so that the
   // drifting pieces' readouts and direct lunar angles inform the anchor and the calibration.
@@ -791,14 +761,14 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   if (consistent) {
     ceres::Problem p;
     BuildProblem(data, assign, o, config, all, &best, &p);
-    best_summary = RunSolver(&p, o.max_iterations, sparse);
+    best_summary = joint_detail::RunJointSolver(&p, o.max_iterations, sparse);
   } else {
     ceres::Problem anchor_problem;
     BuildProblem(data, assign, o, config, anchor_scope(1), &best, &anchor_problem);
-    best_summary = RunSolver(&anchor_problem, o.max_iterations, false);
+    best_summary = joint_detail::RunJointSolver(&anchor_problem, o.max_iterations, false);
     ceres::Problem joint;
     BuildProblem(data, assign, o, config, drifting, &best, &joint);
-    const ceres::Solver::Summary s2 = RunSolver(&joint, o.max_iterations, sparse);
+    const ceres::Solver::Summary s2 = joint_detail::RunJointSolver(&joint, o.max_iterations, sparse);
     if (s2.termination_type != ceres::CONVERGENCE) best_summary = s2;
   }
   sol.pieces_consistent = consistent;
@@ -822,7 +792,6 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
 
   // ---- Covariance from J^T J in the tangent space (rank-aware). ----
   const auto t_cov = Clock::now();
-  ceres::Problem::EvaluateOptions eo;
   std::vector<double*> free_blocks;
   for (SegmentBlocks& p : best.pieces) {
     free_blocks.push_back(p.L_NED.data());
@@ -835,65 +804,16 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     free_blocks.push_back(best.cal.clock.data());
     free_blocks.push_back(best.cal.lunar_mu.data());
   }
-  eo.parameter_blocks = free_blocks;
-  eo.parameter_blocks.push_back(best.cal.motor.data());
-  eo.apply_loss_function = true;
-  ceres::CRSMatrix crs;
-  final_problem.Evaluate(eo, nullptr, nullptr, nullptr, &crs);
   const int np7 = 7 * static_cast<int>(best.pieces.size());
-  const int free_cols = np7 + 9 + 9 + (has_lunar ? 2 : 0);
-  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(free_cols, free_cols);
-  for (int r = 0; r < crs.num_rows; ++r) {
-    for (int a = crs.rows[r]; a < crs.rows[r + 1]; ++a) {
-      const int ca = crs.cols[a];
-      if (ca >= free_cols) continue;
-      for (int bb = a; bb < crs.rows[r + 1]; ++bb) {
-        const int cb = crs.cols[bb];
-        if (cb >= free_cols) continue;
-        const double v = crs.values[a] * crs.values[bb];
-        JtJ(ca, cb) += v;
-        if (cb != ca) JtJ(cb, ca) += v;
-      }
-    }
-  }
-  const Eigen::VectorXd scale = JtJ.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
-  const Eigen::MatrixXd S = scale.asDiagonal() * JtJ * scale.asDiagonal();
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(S);
-  const Eigen::VectorXd lambda = eig.eigenvalues();
-  const double lmax = lambda.maxCoeff();
-  Eigen::VectorXd inv = Eigen::VectorXd::Zero(free_cols);
-  int rank = 0;
-  for (int i = 0; i < free_cols; ++i) {
-    if (lambda(i) > 1e-12 * lmax) {
-      inv(i) = 1.0 / lambda(i);
-      ++rank;
-    }
-  }
-  const Eigen::MatrixXd cov =
-      scale.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() *
-      scale.asDiagonal();
   std::vector<std::string> names;
   for (size_t k = 0; k < best.pieces.size(); ++k) {
     for (const std::string& nm : PieceNames())
       names.push_back(best.pieces.size() == 1 ? nm : "piece" + std::to_string(k) + "." + nm);
   }
   for (const std::string& nm : CalibrationNames()) names.push_back(nm);
-  names.resize(free_cols);
-  sol.observability.tangent_size = free_cols;
-  sol.observability.rank = rank;
-  sol.observability.condition = lmax / std::max(lambda.minCoeff(), 1e-300);
-  for (int i = 0; i < std::min(3, free_cols); ++i) {  // eigenvalues ascend: weakest first
-    const Eigen::VectorXd v = eig.eigenvectors().col(i);
-    int i1 = 0, i2 = 0;
-    v.cwiseAbs().maxCoeff(&i1);
-    Eigen::VectorXd w = v.cwiseAbs();
-    w(i1) = 0.0;
-    w.maxCoeff(&i2);
-    char buf[200];
-    std::snprintf(buf, sizeof buf, "eigenvalue %.3g: %s (%.2f), %s (%.2f)", lambda(i),
-                  names[i1].c_str(), v(i1), names[i2].c_str(), v(i2));
-    sol.observability.weakest.push_back(buf);
-  }
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(&final_problem, free_blocks,
+                                                              {best.cal.motor.data()}, names, &sol.observability);
+  const int free_cols = static_cast<int>(cov.rows());
   // Parameters with sigmas: the anchor's motion (L as its elevation/azimuth in NEU), calibration.
   {
     const int a0 = 7 * static_cast<int>(anchor);

@@ -76,6 +76,20 @@ struct JointOptions {
   /// Model the fast line the low-pass removed (amplitude from the removed band): the vendor
   /// curve averaged over its phase (problems/magnetometer_residual.h). Off: the curve alone.
   bool model_lowpassed_line = true;
+  /// The dynamic model over the whole window (estimator/joint_dynamic.h): nodes every
+  /// dynamic_node_s [s], the motion between them integrated under the aerodynamic restoring
+  /// torque (models/spin_dynamics.h). Off: the torque-free pieces above.
+  bool dynamics = true;
+  double dynamic_node_s = 2.0;        ///< node spacing [s]
+  double dynamic_step_s = 0.05;       ///< integration step [s]
+  /// Process noise of the node joins: a torque the model lacks moves h = H / I_t by this random
+  /// walk [rad/s/sqrt(s)]; the spin rate by the second.
+  double dynamic_h_sigma_rad_s_per_sqrt_s = 1e-4;
+  double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;
+  int dynamic_grow_window = 4;        ///< intervals solved at each growth step
+  int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves
+  double aero_scale_prior_sigma = 0.7;      ///< prior sigma of a1 about -10 km / 7.2 km [-]
+  double aero_curvature_prior_sigma = 0.3;  ///< prior sigma of a2 about 0 [-]
   int max_iterations = 60;       ///< Levenberg-Marquardt iterations per solve
   double clock_prior_sigma_s = 0.001;      ///< prior sigma of the lunar clock offset [s]
   double lunar_mu_prior_sigma_deg = 0.25;  ///< prior sigma of the lunar sensor azimuth [deg]
@@ -130,6 +144,11 @@ struct JointSolution {
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;
+  /// The dynamic model (JointOptions::dynamics): node times [s] and the torque model a0..a2
+  /// (models/spin_dynamics.h); pieces then hold one osculating coning per interval (phases 0).
+  bool dynamic = false;
+  std::vector<double> node_times_s;
+  std::array<double, 3> aero{};
   double t_begin_s = 0.0, t_end_s = 0.0;
   double seconds_total = 0.0, seconds_solve = 0.0, seconds_covariance = 0.0;
 };

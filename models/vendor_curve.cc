@@ -1,11 +1,14 @@
 // \brief Vendor calibration curve: table validation, PCHIP slopes, inverse (see vendor_curve.h).
 #include "models/vendor_curve.h"
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <sstream>
 #include <utility>
 
 #include "models/errors.h"
+#include "models/frames.h"
 
 namespace spinaxis {
 namespace {
@@ -101,6 +104,28 @@ VendorCurve VendorCurve::Figure19() {
     volts_V.push_back(row[1]);
   }
   return VendorCurve(std::move(field_mG), std::move(volts_V));
+}
+
+VendorCurve VendorCurve::Dithered(double amplitude_mG, int points, double spacing_mG) const {
+  if (!(amplitude_mG >= 0.0 && std::isfinite(amplitude_mG)) || points < 1 ||
+      !(spacing_mG > 0.0 && std::isfinite(spacing_mG))) {
+    std::ostringstream msg;
+    msg << "dithered vendor curve: amplitude " << amplitude_mG << " mG, " << points << " points, spacing "
+        << spacing_mG << " mG; need amplitude >= 0, points >= 1, spacing > 0";
+    throw InputError(msg.str());
+  }
+  if (amplitude_mG == 0.0) return *this;
+  const double lo = MinFieldMg() - 0.9 * amplitude_mG, hi = MaxFieldMg() + 0.9 * amplitude_mG;
+  const int rows = std::max(2, static_cast<int>(std::ceil((hi - lo) / spacing_mG)) + 1);
+  std::vector<double> field(static_cast<size_t>(rows)), volts(static_cast<size_t>(rows));
+  for (int r = 0; r < rows; ++r) {
+    const double h = lo + (hi - lo) * r / (rows - 1);
+    double sum = 0.0;
+    for (int n = 0; n < points; ++n) sum += VoltsFromField(h + amplitude_mG * std::sin(2.0 * kPi * (n + 0.5) / points));
+    field[static_cast<size_t>(r)] = h;
+    volts[static_cast<size_t>(r)] = sum / points;
+  }
+  return VendorCurve(std::move(field), std::move(volts));
 }
 
 VendorCurve VendorCurve::Linear(double bias_v, double gain_v_per_mG, double range_mG) {

@@ -55,6 +55,14 @@ class VendorCurve {
   /// gain_v_per_mG > 0 and range_mG > 0 (all finite).
   static VendorCurve Linear(double bias_v, double gain_v_per_mG, double range_mG);
 
+  /// This curve averaged over a fast line of amplitude_mG through it, tabulated every
+  /// spacing_mG [mG]: V'(H) = (1/N) sum_n V(H + A sin(theta_n)), theta_n = 2 pi (n + 1/2) / N,
+  /// over [MinFieldMg() - 0.9 A, MaxFieldMg() + 0.9 A] (strictly increasing there), as its PCHIP.
+  /// The curve a low-passed output follows when a line of amplitude A passed through the sensor
+  /// before the low-pass (problems/magnetometer_residual.h). Throws InputError unless A >= 0,
+  /// N >= 1 and spacing > 0 (finite).
+  VendorCurve Dithered(double amplitude_mG, int points, double spacing_mG) const;
+
   /// Output [V] for a field component [mG]. Saturates outside [MinFieldMg(), MaxFieldMg()]: returns
   /// the end voltage (constant, zero derivative) and sets *saturated (if given) to true; otherwise
   /// sets it to false. T is double or ceres::Jet.

@@ -120,6 +120,67 @@ struct MagnetometerChainConstants {
   }
 };
 
+/// The calibration chain of the file comment from the body field on: A' = (I + Bmat) A, the bias
+/// polynomial and the motor line, formed once from the blocks (bias[9], induced[9], motor[7]);
+/// Error() gives one sample's three unweighted errors [V] or [mG]. Shared by every magnetometer
+/// residual (problems/dynamic_residuals.h too).
+template <typename T>
+class MagnetometerChain {
+ public:
+  using Vec3 = Eigen::Matrix<T, 3, 1>;
+  using Mat3 = Eigen::Matrix<T, 3, 3>;
+  MagnetometerChain(const MagnetometerChainConstants& constants, const T* bias, const T* induced,
+                    const T* motor)
+      : constants_(constants) {
+    Mat3 gain = Mat3::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) gain(r, c) += induced[3 * r + c];
+    gain_axes_ = gain * constants.axes_B.template cast<T>();
+    drift_.c0_mG = Vec3(bias[0], bias[1], bias[2]);
+    drift_.c1_mG_per_s = Vec3(bias[3], bias[4], bias[5]);
+    drift_.c2_mG_per_s2 = Vec3(bias[6], bias[7], bias[8]);
+    drift_.t_ref_s = constants.bias_t_ref_s;
+    line_.amplitude_mG = Vec3(motor[0], motor[1], motor[2]);
+    line_.phase_rad = Vec3(motor[3], motor[4], motor[5]);
+    line_.frequency_hz = motor[6];
+    line_.frequency_rate_hz_per_s = T(constants.motor_frequency_rate_hz_per_s);
+    line_.wobble_amplitude_hz = T(constants.motor_wobble_amplitude_hz);
+    line_.wobble_period_s = constants.motor_wobble_period_s;
+    line_.wobble_phase_rad = T(constants.motor_wobble_phase_rad);
+    line_.t_ref_s = constants.motor_t_ref_s;
+  }
+
+  /// Predicted minus measured output of sample s for the body field field_B_mG [mG]: 3 values.
+  template <MagnetometerOutput kOutput>
+  void Error(const MagnetometerResidualSample& s, const Vec3& field_B_mG, T* error) const {
+    const T t_s(s.t_s);
+    const Vec3 m_mG = gain_axes_ * field_B_mG + BiasDriftMg(drift_, t_s) + MotorInterferenceMg(line_, t_s);
+    for (int j = 0; j < 3; ++j) {
+      if constexpr (kOutput == MagnetometerOutput::kVolts) {
+        const VendorCurve& curve = (*constants_.curves)[static_cast<std::size_t>(j)];
+        const double a = constants_.dither_amplitude_mG(j);
+        if (a > 0.0) {
+          constexpr int kN = MagnetometerChainConstants::kDitherPoints;
+          T sum(0.0);
+          for (int n = 0; n < kN; ++n)
+            sum += curve.VoltsFromField(m_mG(j) + a * std::sin(2.0 * kPi * (n + 0.5) / kN));
+          error[j] = sum / double(kN) - T(s.measured(j));
+        } else {
+          error[j] = curve.VoltsFromField(m_mG(j)) - T(s.measured(j));
+        }
+      } else {
+        error[j] = m_mG(j) - T(s.measured(j));
+      }
+    }
+  }
+
+ private:
+  const MagnetometerChainConstants& constants_;
+  Mat3 gain_axes_;
+  BiasDriftT<T> drift_;
+  MotorInterferenceT<T> line_;
+};
+
 /// Residual of K consecutive magnetometer samples (3K rows: x, y, z of sample 0, then sample 1 ...).
 template <int K, MagnetometerOutput kOutput = MagnetometerOutput::kVolts>
 class MagnetometerBatchResidual
@@ -183,28 +244,10 @@ class MagnetometerBatchResidual
     using Vec3 = Eigen::Matrix<T, 3, 1>;
     using Mat3 = Eigen::Matrix<T, 3, 3>;
     const ConingParams<T> coning = ConingFromBlocks(L_NED, motion, constants_.segment_t_ref_s);
-    // Once per batch: C_L^T, Rot_z(alpha)^T, the sensor gain A' = (I + Bmat) A, the motor line.
+    // Once per batch: C_L^T, Rot_z(alpha)^T, the calibration chain.
     const Mat3 C_L_T = ConingReferenceFrame(coning.L_NED).transpose();
     const Mat3 RotZ_T = coning_internal::RotZ(coning.half_cone_rad).transpose();
-    Mat3 gain = Mat3::Identity();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) gain(r, c) += induced[3 * r + c];
-    const Mat3 gain_axes = gain * constants_.axes_B.template cast<T>();
-    BiasDriftT<T> drift;
-    drift.c0_mG = Vec3(bias[0], bias[1], bias[2]);
-    drift.c1_mG_per_s = Vec3(bias[3], bias[4], bias[5]);
-    drift.c2_mG_per_s2 = Vec3(bias[6], bias[7], bias[8]);
-    drift.t_ref_s = constants_.bias_t_ref_s;
-    MotorInterferenceT<T> line;
-    line.amplitude_mG = Vec3(motor[0], motor[1], motor[2]);
-    line.phase_rad = Vec3(motor[3], motor[4], motor[5]);
-    line.frequency_hz = motor[6];
-    line.frequency_rate_hz_per_s = T(constants_.motor_frequency_rate_hz_per_s);
-    line.wobble_amplitude_hz = T(constants_.motor_wobble_amplitude_hz);
-    line.wobble_period_s = constants_.motor_wobble_period_s;
-    line.wobble_phase_rad = T(constants_.motor_wobble_phase_rad);
-    line.t_ref_s = constants_.motor_t_ref_s;
-
+    const MagnetometerChain<T> chain(constants_, bias, induced, motor);
     for (int i = 0; i < K; ++i) {
       const MagnetometerResidualSample& s = samples_[static_cast<std::size_t>(i)];
       const T dt = coning_internal::TimeSinceRef(coning, s.t_s);
@@ -215,25 +258,7 @@ class MagnetometerBatchResidual
       const Vec3 c_mG = C_L_T * s.field_NED_mG.template cast<T>();
       const Vec3 z_mG = RotZ_T * RotXTransposeTimes<T>(phi, c_mG);
       const Vec3 field_B_mG = RotXTransposeTimes<T>(psi, z_mG);
-      const T t_s(s.t_s);
-      const Vec3 m_mG = gain_axes * field_B_mG + BiasDriftMg(drift, t_s) + MotorInterferenceMg(line, t_s);
-      for (int j = 0; j < 3; ++j) {
-        if constexpr (kOutput == MagnetometerOutput::kVolts) {
-          const VendorCurve& curve = (*constants_.curves)[static_cast<std::size_t>(j)];
-          const double a = constants_.dither_amplitude_mG(j);
-          if (a > 0.0) {
-            constexpr int kN = MagnetometerChainConstants::kDitherPoints;
-            T sum(0.0);
-            for (int n = 0; n < kN; ++n)
-              sum += curve.VoltsFromField(m_mG(j) + a * std::sin(2.0 * kPi * (n + 0.5) / kN));
-            error[3 * i + j] = sum / double(kN) - T(s.measured(j));
-          } else {
-            error[3 * i + j] = curve.VoltsFromField(m_mG(j)) - T(s.measured(j));
-          }
-        } else {
-          error[3 * i + j] = m_mG(j) - T(s.measured(j));
-        }
-      }
+      chain.template Error<kOutput>(s, field_B_mG, error + 3 * i);
     }
     return true;
   }

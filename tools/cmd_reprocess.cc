@@ -30,6 +30,7 @@ struct ReprocessOptions {
   double t_begin_s = -1.0, t_end_s = -1.0;
   bool no_readouts = false, no_angles = false, no_lunar_angles = false;
   bool no_line_model = false;
+  bool no_dynamics = false;
   JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
 };
 
@@ -52,6 +53,7 @@ int Run(const ReprocessOptions& o) {
   }
   JointOptions jo = o.joint;
   jo.model_lowpassed_line = !o.no_line_model;
+  jo.dynamics = !o.no_dynamics;
   jo.t_begin_s = o.t_begin_s;
   jo.t_end_s = o.t_end_s;
   jo.use_readout_times = !o.no_readouts;
@@ -97,6 +99,16 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
       ->capture_default_str();
   cmd->add_flag("--no-line-model", o->no_line_model,
                 "joint: do not model the low-passed motor line through the vendor curve");
+  cmd->add_flag("--no-dynamics", o->no_dynamics,
+                "joint: torque-free pieces instead of the dynamic model (aero torque integrated)");
+  cmd->add_option("--node-s", o->joint.dynamic_node_s, "joint: node spacing of the dynamic model [s]")
+      ->capture_default_str();
+  cmd->add_option("--dynamic-step-s", o->joint.dynamic_step_s,
+                  "joint: integration step of the dynamic model [s]")
+      ->capture_default_str();
+  cmd->add_option("--process-h", o->joint.dynamic_h_sigma_rad_s_per_sqrt_s,
+                  "joint: random walk of H / I_t at the nodes [rad/s/sqrt(s)] (a torque the model lacks)")
+      ->capture_default_str();
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
                   "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
       ->capture_default_str();

@@ -75,6 +75,7 @@ TEST(JointEstimator, DriftingSegmentJoinsTheAnchorContinuously) {
   const SimulationResult sim =
       SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 2);
   JointOptions o;
+  o.dynamics = false;  // the torque-free pieces (the dynamic model has its own tests)
   o.t_begin_s = 300.0;
   o.t_end_s = 345.0;
   const JointSolution sol = SolveJoint(sim.bundle, o);
@@ -107,6 +108,7 @@ TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
   const SimulationResult sim =
       SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
   JointOptions o;
+  o.dynamics = false;  // the torque-free pieces (the dynamic model has its own tests)
   o.t_begin_s = 92.0;
   o.t_end_s = 150.0;
   const JointSolution sol = SolveJoint(sim.bundle, o);
@@ -121,6 +123,37 @@ TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
   const double trimmed_rms = EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg;
   const double rigid_rms = EvaluateAttitude(sim.bundle, rigid.attitude).window.axis_rms_deg;
   EXPECT_LT(trimmed_rms, rigid_rms);
+}
+
+TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
+  // Window 80-150 s: the anchor is 90.2-150 s (trimmed where the torque reaches into it); the
+  // dynamic model grows back to 80 s, where the preset's aero torque turns the axis by degrees
+  // within seconds (the torque-free pieces reach 8.7 deg RMS on 62.8-90.2 s, closing note of
+  // issue 5). Measured (seed 1): 0.13 deg RMS on the window (p95 0.18, err/sigma 0.54: a 70 s
+  // window sees little of the field's turn; the whole flight reaches 0.02 deg), aero a1 -1.36
+  // +- 0.18 (the exponential atmosphere's -10/7.2 = -1.389).
+  const SimulationResult sim =
+      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
+  JointOptions o;
+  o.t_begin_s = 80.0;
+  o.t_end_s = 150.0;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_TRUE(sol.converged) << sol.termination;
+  EXPECT_EQ(sol.observability.rank, sol.observability.tangent_size);
+  EXPECT_EQ(sol.node_times_s.size(), sol.pieces.size());
+  EXPECT_NEAR(sol.node_times_s.front(), 80.0, 1e-9);
+  const Evaluation ev = EvaluateAttitude(sim.bundle, sol.attitude);
+  EXPECT_LT(ev.window.axis_rms_deg, 0.25);
+  EXPECT_LT(ev.window.axis_p95_deg, 0.4);
+  EXPECT_GT(ev.window.error_over_sigma, 0.3);
+  EXPECT_LT(ev.window.error_over_sigma, 2.0);
+  EXPECT_NEAR(sol.aero[1], -10.0 / 7.2, 0.2);
+  // The torque-free pieces on the same window, for contrast.
+  o.dynamics = false;
+  const JointSolution pieces = SolveJoint(sim.bundle, o);
+  EXPECT_FALSE(pieces.dynamic);
+  EXPECT_LT(ev.window.axis_rms_deg, 0.25 * EvaluateAttitude(sim.bundle, pieces.attitude).window.axis_rms_deg);
 }
 
 TEST(JointEstimator, SpikesUnderTheMotorLineAreFoundAndReplaced) {

@@ -1,0 +1,36 @@
+// \brief Internal to the joint estimator: the dynamic stage. The whole window as nodes every
+// dynamic_node_s whose motion in between is integrated under the aerodynamic restoring torque
+// (models/spin_dynamics.h, problems/dynamic_residuals.h), grown outward from the torque-free
+// anchor, then solved with the calibration in one sparse problem.
+//
+// Steps (SolveDynamicWindow):
+//   1. nodes every dynamic_node_s over the window; those inside the anchor start on its closed form
+//      (exact when kappa = 0); kappa starts at exp(0) (|v|/1 km/s)^2 at 50 km with a 7.2 km scale
+//      height (ASSUMED: an order of magnitude for a sounding rocket; the data move it);
+//   2. the anchor's nodes and the torque model solved with the calibration held;
+//   3. outward growth, one interval at a time on each side: the new node is the current end
+//      integrated over the new interval, then the last dynamic_grow_window intervals and the torque
+//      model are solved on every dynamic_grow_stride-th sample (the rest held); every few steps
+//      all active nodes together;
+//   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth) on
+//      all samples, SPARSE_NORMAL_CHOLESKY; the magnetometer noise re-estimated, solved again;
+//   5. covariance from J^T J (estimator/joint_data.h) and the axis sigma at each output epoch
+//      through the integration from its node (finite differences in the tangent space).
+#pragma once
+
+#include "estimator/flight_config.h"
+#include "estimator/joint_data.h"
+#include "estimator/joint_estimator.h"
+#include "models/trajectory.h"
+
+namespace spinaxis::joint_detail {
+
+/// The dynamic stage from a solved anchor (its closed form and the calibration). Fills *sol:
+/// attitude, calibration, parameters, observability, residual statistics, pieces (one per
+/// interval: the osculating coning of its node) and the dynamic fields. Throws ComputationError
+/// when no solve is usable.
+void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajectory& trajectory,
+                        const JointOptions& o, const SegmentBlocks& anchor, const CalibrationBlocks& cal,
+                        JointSolution* sol);
+
+}  // namespace spinaxis::joint_detail

@@ -1,0 +1,287 @@
+// \brief Axisymmetric spinning rocket under a restoring aerodynamic torque, integrated in a
+// non-rolling frame so that the fast spin never enters the integration step.
+//
+// Body axes: +x the rocket axis; inertia diag(I_a, I_t, I_t) (axisymmetric). With e the axis
+// (unit, NED components), n = omega_x the spin rate about it [rad/s] and H the angular momentum:
+//   H   = I_a n e + I_t (e x de/dt)            (the transverse body rate is e x de/dt)
+// Divided by I_t, with h = H / I_t [rad/s]:
+//   de/dt = h x e                              (e x h = -de/dt since de/dt is normal to e)
+//   dh/dt = kappa(t) (e x v_hat(t))            restoring torque / I_t (models/aero_torque.h's
+//                                              k q (e_x x v_hat), here in NED components)
+//   dn/dt = 0                                  (the restoring torque is normal to e; no roll torque)
+// The roll is measured from a non-rolling transverse reference y (unit, normal to e), carried by
+// the axis's own transverse rotation Omega = e x de/dt (no component along e):
+//   dy/dt = Omega x y = -e (y . de/dt)
+// so that the body's roll angle from y grows exactly as psi(t) = psi0 + n (t - t0). The body
+// attitude is R_NED_B = [e, y_B, e x y_B] (columns), y_B = cos(psi) y + sin(psi) (e x y).
+// I_a / I_t never appears: h . e = (I_a / I_t) n is conserved and carried by h itself.
+//
+// Torque-free (kappa = 0): h is constant, e cones about h at |h| rad/s: the closed form of
+// models/coning.h with L = h / |h|, precession rate w_p = |h| (signed: h = w_p L), and
+// n = w_p cos(alpha) + w_r. NodeFromConing converts; the test checks both ways.
+//
+// Torque model: kappa(t) = exp(a0 + a1 x + a2 x^2) s [1/s^2], x = (altitude - alt_ref) / 10 km,
+// s = (|v| / 1000 m/s)^2: k q / I_t of an exponential atmosphere (a1 = -10 km / scale height) with
+// a quadratic correction for a real one. kappa > 0: a statically stable rocket. The trajectory
+// enters only through SpinAeroSample, tabulated at every half step of a SpinGrid.
+//
+// Integration: classical RK4 on (e, y, h) with the fixed step of a SpinGrid (signed: backward
+// grids integrate backward), e and y re-orthonormalised after every step; between grid points the
+// cubic Hermite through the two states and their rates. Measured against a DP45 rigid-body
+// integration (tests/models/spin_dynamics_test.cc, kappa 6 -> 0.06 1/s^2, modes ~3.4 rad/s, 20 s):
+// 6.4e-5 / 4.2e-6 / 2.7e-7 rad at steps 0.1 / 0.05 / 0.025 s (RK4's h^4; the interpolation alone is
+// ~6e-7 rad at 0.05 s). Every function is templated on the scalar (double or ceres::Jet), so
+// residuals differentiate through the integration.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "models/coning.h"
+#include "models/errors.h"
+
+namespace spinaxis {
+
+inline constexpr int kSpinAeroSize = 3;     ///< a0, a1, a2 of kappa (file comment)
+inline constexpr int kSpinNodeQSize = 4;    ///< q_NED_B, Eigen order [x, y, z, w]
+inline constexpr int kSpinNodeRateSize = 4; ///< h_NED [rad/s] (3), n [rad/s]
+
+/// The air-relative flow at one propagation time (constant data).
+struct SpinAeroSample {
+  Eigen::Vector3d v_hat_NED = Eigen::Vector3d::UnitX();  ///< velocity direction, NED, unit
+  double speed_factor = 0.0;  ///< (|v| / 1000 m/s)^2 [-]
+  double x = 0.0;             ///< (altitude - alt_ref) / 10 km [-]
+};
+
+/// kappa [1/s^2] at one sample for aero = (a0, a1, a2).
+template <typename T>
+T SpinTorqueRate(const T* aero, const SpinAeroSample& s) {
+  using std::exp;
+  return exp(aero[0] + aero[1] * s.x + aero[2] * (s.x * s.x)) * s.speed_factor;
+}
+
+/// Integrated part of the state.
+template <typename T>
+struct SpinState {
+  using Vec3 = Eigen::Matrix<T, 3, 1>;
+  Vec3 e = Vec3(T(1), T(0), T(0));  ///< rocket axis, NED, unit
+  Vec3 y = Vec3(T(0), T(1), T(0));  ///< non-rolling transverse reference, NED, unit, normal to e
+  Vec3 h = Vec3(T(0), T(0), T(0));  ///< angular momentum / I_t, NED [rad/s]
+
+  SpinState Plus(const SpinState& d, const T& scale) const {
+    SpinState s;
+    s.e = e + d.e * scale;
+    s.y = y + d.y * scale;
+    s.h = h + d.h * scale;
+    return s;
+  }
+  /// e unit; y made normal to e, unit.
+  void Orthonormalise() {
+    e.normalize();
+    y = y - e * e.dot(y);
+    y.normalize();
+  }
+};
+
+/// d(state)/dt for kappa [1/s^2] and the flow direction v_hat (NED, unit).
+template <typename T>
+SpinState<T> SpinRates(const SpinState<T>& s, const T& kappa, const Eigen::Vector3d& v_hat_NED) {
+  SpinState<T> d;
+  d.e = s.h.cross(s.e);
+  d.y = -s.e * s.y.dot(d.e);
+  d.h = s.e.cross(v_hat_NED.template cast<T>()) * kappa;
+  return d;
+}
+
+/// A fixed integration grid t_k = t0 + k step, k = 0..steps, and the flow at every half step.
+struct SpinGrid {
+  double t0_s = 0.0;
+  double step_s = 0.05;  ///< signed [s]: < 0 integrates backward
+  int steps = 0;
+  std::vector<SpinAeroSample> aero;  ///< 2 steps + 1 samples, at t0 + k step / 2
+
+  double TimeAt(int k) const { return t0_s + k * step_s; }
+  double EndTime() const { return TimeAt(steps); }
+
+  /// A grid from t0 to t1 (either order) with |step| <= max_step_s, the flow from `flow(t)`.
+  /// Throws InputError on non-finite times, t0 == t1 or max_step_s <= 0.
+  static SpinGrid Make(double t0_s, double t1_s, double max_step_s,
+                       const std::function<SpinAeroSample(double)>& flow) {
+    if (!std::isfinite(t0_s) || !std::isfinite(t1_s) || t0_s == t1_s)
+      throw InputError("spin dynamics: the grid needs two different finite times");
+    if (!(max_step_s > 0.0 && std::isfinite(max_step_s)))
+      throw InputError("spin dynamics: the grid step must be finite and > 0 s");
+    if (std::abs(t1_s - t0_s) / max_step_s > 1e7)
+      throw InputError("spin dynamics: more than 1e7 integration steps asked for");
+    SpinGrid g;
+    g.t0_s = t0_s;
+    g.steps = std::max(1, static_cast<int>(std::ceil(std::abs(t1_s - t0_s) / max_step_s - 1e-9)));
+    g.step_s = (t1_s - t0_s) / g.steps;
+    g.aero.reserve(static_cast<size_t>(2 * g.steps + 1));
+    for (int k = 0; k <= 2 * g.steps; ++k) g.aero.push_back(flow(t0_s + 0.5 * k * g.step_s));
+    return g;
+  }
+};
+
+/// The integrated motion from a node state over a grid (see the file comment).
+template <typename T>
+class SpinTrack {
+ public:
+  using Vec3 = Eigen::Matrix<T, 3, 1>;
+  using Mat3 = Eigen::Matrix<T, 3, 3>;
+
+  /// Integrates from s0 at grid.t0_s; n: spin rate [rad/s]; aero: kSpinAeroSize values. The grid
+  /// is held by reference (it must outlive the track).
+  /// Throws InputError on a grid without steps or with the wrong number of flow samples.
+  SpinTrack(const SpinGrid& grid, const SpinState<T>& s0, const T& n, const T* aero)
+      : grid_(grid), n_(n) {
+    if (grid.steps < 1 || grid.aero.size() != static_cast<size_t>(2 * grid.steps + 1))
+      throw InputError("spin dynamics: a grid needs >= 1 step and 2 steps + 1 flow samples");
+    const size_t m = static_cast<size_t>(grid.steps) + 1;
+    states_.reserve(m);
+    rates_.reserve(m);
+    const T h(grid.step_s);
+    const T half = h * 0.5, sixth = h / 6.0;
+    SpinState<T> s = s0;
+    s.Orthonormalise();
+    T kappa0 = SpinTorqueRate(aero, grid.aero[0]);
+    for (int k = 0; k < grid.steps; ++k) {
+      const SpinAeroSample& a0 = grid.aero[static_cast<size_t>(2 * k)];
+      const SpinAeroSample& am = grid.aero[static_cast<size_t>(2 * k + 1)];
+      const SpinAeroSample& a1 = grid.aero[static_cast<size_t>(2 * k + 2)];
+      const T kappa_m = SpinTorqueRate(aero, am);
+      const T kappa1 = SpinTorqueRate(aero, a1);
+      const SpinState<T> k1 = SpinRates(s, kappa0, a0.v_hat_NED);
+      const SpinState<T> k2 = SpinRates(s.Plus(k1, half), kappa_m, am.v_hat_NED);
+      const SpinState<T> k3 = SpinRates(s.Plus(k2, half), kappa_m, am.v_hat_NED);
+      const SpinState<T> k4 = SpinRates(s.Plus(k3, h), kappa1, a1.v_hat_NED);
+      states_.push_back(s);
+      rates_.push_back(k1);
+      SpinState<T> next;
+      next.e = s.e + (k1.e + (k2.e + k3.e) * 2.0 + k4.e) * sixth;
+      next.y = s.y + (k1.y + (k2.y + k3.y) * 2.0 + k4.y) * sixth;
+      next.h = s.h + (k1.h + (k2.h + k3.h) * 2.0 + k4.h) * sixth;
+      next.Orthonormalise();
+      s = next;
+      kappa0 = kappa1;
+    }
+    states_.push_back(s);
+    rates_.push_back(SpinRates(s, kappa0, grid.aero.back().v_hat_NED));
+  }
+
+  /// The state at t [s] (T: the time may carry derivatives, e.g. a clock offset): the cubic
+  /// Hermite of its step; up to one step outside the grid it extrapolates the end step.
+  /// Throws InputError for a time that is not finite or more than one step outside the grid.
+  SpinState<T> StateAt(const T& t) const {
+    const double t_d = ScalarOf(t);
+    const double u_d = (t_d - grid_.t0_s) / grid_.step_s;
+    if (!std::isfinite(u_d) || u_d < -1.0 || u_d > grid_.steps + 1.0)
+      throw InputError("spin dynamics: time " + std::to_string(t_d) + " s outside the grid [" +
+                       std::to_string(grid_.t0_s) + ", " + std::to_string(grid_.EndTime()) + "] s");
+    const int k = std::clamp(static_cast<int>(std::floor(u_d)), 0, grid_.steps - 1);
+    const T u = (t - grid_.TimeAt(k)) / grid_.step_s;
+    const T u2 = u * u, u3 = u2 * u;
+    const T h00 = 2.0 * u3 - 3.0 * u2 + 1.0, h10 = u3 - 2.0 * u2 + u;
+    const T h01 = -2.0 * u3 + 3.0 * u2, h11 = u3 - u2;
+    const SpinState<T>& p0 = states_[static_cast<size_t>(k)];
+    const SpinState<T>& p1 = states_[static_cast<size_t>(k + 1)];
+    const SpinState<T>& m0 = rates_[static_cast<size_t>(k)];
+    const SpinState<T>& m1 = rates_[static_cast<size_t>(k + 1)];
+    const double h = grid_.step_s;
+    SpinState<T> s;
+    s.e = p0.e * h00 + m0.e * (h10 * h) + p1.e * h01 + m1.e * (h11 * h);
+    s.y = p0.y * h00 + m0.y * (h10 * h) + p1.y * h01 + m1.y * (h11 * h);
+    s.h = p0.h * h00 + m0.h * (h10 * h) + p1.h * h01 + m1.h * (h11 * h);
+    s.Orthonormalise();
+    return s;
+  }
+
+  /// A temporary grid would dangle (the track holds a reference).
+  SpinTrack(SpinGrid&&, const SpinState<T>&, const T&, const T*) = delete;
+
+  /// Body -> NED rotation at t [s].
+  Mat3 RotationAt(const T& t) const { return Rotation(StateAt(t), n_ * (t - grid_.t0_s)); }
+
+  /// R_NED_B from a state and the roll psi [rad] of body +y from its reference y.
+  static Mat3 Rotation(const SpinState<T>& s, const T& psi) {
+    using std::cos;
+    using std::sin;
+    const Vec3 z_ref = s.e.cross(s.y);
+    const Vec3 y_b = s.y * cos(psi) + z_ref * sin(psi);
+    Mat3 R;
+    R.col(0) = s.e;
+    R.col(1) = y_b;
+    R.col(2) = s.e.cross(y_b);
+    return R;
+  }
+
+  const T& spin_rate() const { return n_; }
+  const SpinGrid& grid() const { return grid_; }
+  const SpinState<T>& FinalState() const { return states_.back(); }
+
+ private:
+  static double ScalarOf(const double& v) { return v; }
+  template <typename J>
+  static double ScalarOf(const J& v) {
+    return v.a;
+  }
+
+  const SpinGrid& grid_;
+  T n_;
+  std::vector<SpinState<T>> states_;
+  std::vector<SpinState<T>> rates_;
+};
+
+/// The integrated state of a node from its blocks: q_NED_B [x, y, z, w] (normalised on use) and
+/// rate = (h_NED [rad/s], n [rad/s]). The node's own roll is in q: y = body +y, psi0 = 0.
+template <typename T>
+SpinState<T> SpinStateFromNode(const T* q, const T* rate) {
+  const Eigen::Quaternion<T> Q = Eigen::Quaternion<T>(q[3], q[0], q[1], q[2]).normalized();
+  const Eigen::Matrix<T, 3, 3> R = Q.toRotationMatrix();
+  SpinState<T> s;
+  s.e = R.col(0);
+  s.y = R.col(1);
+  s.h = Eigen::Matrix<T, 3, 1>(rate[0], rate[1], rate[2]);
+  return s;
+}
+
+/// A node (q [x, y, z, w], rate [h_NED, n]) at time t [s] on the torque-free closed form.
+inline void NodeFromConing(const ConingParams<double>& params, double t_s, double* q, double* rate) {
+  const Eigen::Matrix3d R = RotationNedFromBody(params, t_s);
+  const Eigen::Quaterniond Q(R);
+  q[0] = Q.x();
+  q[1] = Q.y();
+  q[2] = Q.z();
+  q[3] = Q.w();
+  const Eigen::Vector3d L = params.L_NED.normalized();
+  const Eigen::Vector3d h = params.precession_rate_rad_s * L;
+  rate[0] = h(0);
+  rate[1] = h(1);
+  rate[2] = h(2);
+  rate[3] = params.precession_rate_rad_s * std::cos(params.half_cone_rad) +
+            params.relative_spin_rate_rad_s;
+}
+
+/// A node (q, rate) from a track's state at t [s] (double): the body attitude there becomes the
+/// node's roll reference.
+inline void NodeFromTrack(const SpinTrack<double>& track, double t_s, double* q, double* rate) {
+  const SpinState<double> s = track.StateAt(t_s);
+  const Eigen::Matrix3d R = track.RotationAt(t_s);
+  const Eigen::Quaterniond Q(R);
+  q[0] = Q.x();
+  q[1] = Q.y();
+  q[2] = Q.z();
+  q[3] = Q.w();
+  rate[0] = s.h(0);
+  rate[1] = s.h(1);
+  rate[2] = s.h(2);
+  rate[3] = track.spin_rate();
+}
+
+}  // namespace spinaxis

@@ -1,0 +1,220 @@
+// \brief Residuals of the joint estimator's dynamic model: the flight as a chain of nodes whose
+// motion between them is integrated under the aerodynamic restoring torque (models/spin_dynamics.h),
+// multiple shooting style.
+//
+// Parameter blocks (per node i at time t_i; per flight):
+//   node_q[4]     q_NED_B at t_i, Eigen order [x, y, z, w] (ceres::EigenQuaternionManifold)
+//   node_rate[4]  h_NED = H / I_t [rad/s] (3), spin rate n = omega_x [rad/s]
+//   aero[3]       a0, a1, a2 of kappa (models/spin_dynamics.h)
+//   bias[9], induced[9], clock[1], lunar_mu[1]  as problems/joint_parameters.h; the motor
+//                 line's motor[7] is a constant of the magnetometer residual (not estimated here)
+// Interval i = [t_i, t_{i+1}) is integrated from node i on its own SpinGrid (shared, constant).
+//
+// Residuals, one functor per interval for each kind (the integration is done once per evaluation
+// of a functor, so every sample of the interval shares it):
+//   DynamicMagnetometerResidual  3 rows per sample: w_i e_ij / sigma_j, e from
+//                                MagnetometerChain (problems/magnetometer_residual.h) with the body
+//                                field R(t_i)^T f_NED_i
+//   DynamicLunarResidual         1 row per item: a readout's plane residual g / sigma_g, or a lunar
+//                                angle's wrapped error / sigma (problems/lunar_residuals.h's
+//                                geometry, at t_stamp - clock)
+//   SpinNodeDefectResidual       7 rows: node i integrated to t_{i+1} against node i+1: attitude
+//                                (small-angle vee of R_{i+1}^T R_int) / sigma_att, (h_int -
+//                                h_{i+1}) / sigma_h, (n_i - n_{i+1}) / sigma_n. sigma_h and
+//                                sigma_n carry the process noise (a torque the model lacks), the
+//                                attitude's is only numerical.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <ceres/ceres.h>
+#include <Eigen/Core>
+
+#include "models/errors.h"
+#include "models/lunar_sensor.h"
+#include "models/spin_dynamics.h"
+#include "problems/joint_parameters.h"
+#include "problems/magnetometer_residual.h"
+
+namespace spinaxis {
+
+/// Magnetometer samples of one interval against the integrated motion of its node.
+class DynamicMagnetometerResidual {
+ public:
+  /// grid: the interval's integration grid (from t_i); samples: with weights (0 excludes);
+  /// constants: the chain (sigma per axis); motor: the motor line's block (constant here).
+  /// Throws InputError on bad constants, no samples, or a non-finite weighted sample.
+  DynamicMagnetometerResidual(std::shared_ptr<const SpinGrid> grid,
+                              std::vector<MagnetometerResidualSample> samples,
+                              const MagnetometerChainConstants& constants,
+                              const std::array<double, kMotorSize>& motor)
+      : grid_(std::move(grid)), samples_(std::move(samples)), constants_(constants), motor_(motor) {
+    constants_.Check(MagnetometerOutput::kVolts);
+    if (!grid_ || samples_.empty()) throw InputError("dynamic magnetometer residual: no grid or no samples");
+    for (MagnetometerResidualSample& s : samples_) {
+      if (!(s.weight >= 0.0 && std::isfinite(s.weight)) || !std::isfinite(s.t_s))
+        throw InputError("dynamic magnetometer residual: bad weight or time at t = " + std::to_string(s.t_s) + " s");
+      if (s.weight == 0.0) {
+        s.measured.setZero();
+        s.field_NED_mG.setZero();
+      } else if (!s.measured.allFinite() || !s.field_NED_mG.allFinite()) {
+        throw InputError("dynamic magnetometer residual: non-finite sample at t = " + std::to_string(s.t_s) + " s");
+      }
+    }
+  }
+
+  int NumResiduals() const { return 3 * static_cast<int>(samples_.size()); }
+
+  template <typename T>
+  bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* bias, const T* induced,
+                  T* residual) const {
+    using Vec3 = Eigen::Matrix<T, 3, 1>;
+    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero);
+    std::array<T, kMotorSize> motor;
+    for (int k = 0; k < kMotorSize; ++k) motor[static_cast<size_t>(k)] = T(motor_[static_cast<size_t>(k)]);
+    const MagnetometerChain<T> chain(constants_, bias, induced, motor.data());
+    for (size_t i = 0; i < samples_.size(); ++i) {
+      const MagnetometerResidualSample& s = samples_[i];
+      T* r = residual + 3 * i;
+      if (s.weight == 0.0) {
+        r[0] = r[1] = r[2] = T(0.0);
+        continue;
+      }
+      const Vec3 field_B_mG = track.RotationAt(T(s.t_s)).transpose() * s.field_NED_mG.template cast<T>();
+      chain.template Error<MagnetometerOutput::kVolts>(s, field_B_mG, r);
+      for (int j = 0; j < 3; ++j) r[j] *= s.weight / constants_.sigma(j);
+    }
+    return true;
+  }
+
+  /// The cost function (AutoDiff, residual count fixed at construction). Takes ownership.
+  static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid,
+                                     std::vector<MagnetometerResidualSample> samples,
+                                     const MagnetometerChainConstants& constants,
+                                     const std::array<double, kMotorSize>& motor) {
+    auto* f = new DynamicMagnetometerResidual(std::move(grid), std::move(samples), constants, motor);
+    const int n = f->NumResiduals();
+    return new ceres::AutoDiffCostFunction<DynamicMagnetometerResidual, ceres::DYNAMIC, kSpinNodeQSize,
+                                           kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize>(f, n);
+  }
+
+  const std::vector<MagnetometerResidualSample>& samples() const { return samples_; }
+
+ private:
+  std::shared_ptr<const SpinGrid> grid_;
+  std::vector<MagnetometerResidualSample> samples_;
+  MagnetometerChainConstants constants_;
+  std::array<double, kMotorSize> motor_;
+};
+
+/// One lunar measurement of an interval.
+struct DynamicLunarItem {
+  double t_stamp_s = 0.0;  ///< on the lunar sensor clock [s]
+  Eigen::Vector3d moon_NED = Eigen::Vector3d::UnitX();  ///< Moon direction at t_stamp (NED)
+  bool is_angle = false;   ///< false: readout time (g = 0); true: a lunar angle
+  double angle_measured_rad = 0.0;  ///< is_angle: the measured angle [rad]
+  double sigma = 1e-3;     ///< sigma of g [-] or of the angle [rad], > 0
+};
+
+/// Lunar readout times and angles of one interval (see the file comment).
+class DynamicLunarResidual {
+ public:
+  /// Throws InputError on no items, a bad sigma or Moon direction, or lambda outside (0, pi).
+  DynamicLunarResidual(std::shared_ptr<const SpinGrid> grid, std::vector<DynamicLunarItem> items,
+                       double lambda_rad)
+      : grid_(std::move(grid)), items_(std::move(items)), lambda_rad_(lambda_rad) {
+    if (!grid_ || items_.empty()) throw InputError("dynamic lunar residual: no grid or no items");
+    if (!(lambda_rad > 0.0 && lambda_rad < kPi))
+      throw InputError("dynamic lunar residual: lunar sensor lambda must be in (0, pi) rad");
+    for (DynamicLunarItem& it : items_) {
+      if (!std::isfinite(it.t_stamp_s) || !it.moon_NED.allFinite() || !(it.moon_NED.norm() > 0.0) ||
+          !(it.sigma > 0.0 && std::isfinite(it.sigma)) || !std::isfinite(it.angle_measured_rad))
+        throw InputError("dynamic lunar residual: bad item at t = " + std::to_string(it.t_stamp_s) + " s");
+      it.moon_NED.normalize();
+    }
+  }
+
+  int NumResiduals() const { return static_cast<int>(items_.size()); }
+
+  template <typename T>
+  bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* clock, const T* lunar_mu,
+                  T* residual) const {
+    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero);
+    for (size_t i = 0; i < items_.size(); ++i) {
+      const DynamicLunarItem& it = items_[i];
+      const Eigen::Matrix<T, 3, 3> R = track.RotationAt(T(it.t_stamp_s) - clock[0]);
+      const Eigen::Matrix<T, 3, 1> moon_B = R.transpose() * it.moon_NED.template cast<T>();
+      const LunarGeometryT<T> g = LunarSensorGeometry(T(lambda_rad_), lunar_mu[0], moon_B);
+      if (it.is_angle) {
+        const T diff = g.angle_rad - T(it.angle_measured_rad);
+        const double d = vendor_curve_detail::ScalarPart(diff);
+        residual[i] = (diff - T(2.0 * kPi * std::floor((d + kPi) / (2.0 * kPi)))) / it.sigma;
+      } else {
+        residual[i] = g.plane_residual / it.sigma;
+      }
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid, std::vector<DynamicLunarItem> items,
+                                     double lambda_rad) {
+    auto* f = new DynamicLunarResidual(std::move(grid), std::move(items), lambda_rad);
+    const int n = f->NumResiduals();
+    return new ceres::AutoDiffCostFunction<DynamicLunarResidual, ceres::DYNAMIC, kSpinNodeQSize,
+                                           kSpinNodeRateSize, kSpinAeroSize, 1, 1>(f, n);
+  }
+
+ private:
+  std::shared_ptr<const SpinGrid> grid_;
+  std::vector<DynamicLunarItem> items_;
+  double lambda_rad_;
+};
+
+/// Continuity of node i integrated over its interval with node i+1 (see the file comment).
+class SpinNodeDefectResidual {
+ public:
+  /// grid: interval i's grid (ending at t_{i+1}); sigmas > 0: attitude [rad], h [rad/s], n [rad/s].
+  SpinNodeDefectResidual(std::shared_ptr<const SpinGrid> grid, double sigma_attitude_rad,
+                         double sigma_h_rad_s, double sigma_n_rad_s)
+      : grid_(std::move(grid)), sa_(sigma_attitude_rad), sh_(sigma_h_rad_s), sn_(sigma_n_rad_s) {
+    if (!grid_) throw InputError("spin node defect: no grid");
+    for (double s : {sa_, sh_, sn_})
+      if (!(s > 0.0 && std::isfinite(s))) throw InputError("spin node defect: sigmas must be finite and > 0");
+  }
+
+  template <typename T>
+  bool operator()(const T* q_i, const T* rate_i, const T* aero, const T* q_j, const T* rate_j,
+                  T* residual) const {
+    const SpinTrack<T> track(*grid_, SpinStateFromNode(q_i, rate_i), rate_i[3], aero);
+    const T t_end(grid_->EndTime());
+    const Eigen::Matrix<T, 3, 3> R_int = track.RotationAt(t_end);
+    const Eigen::Matrix<T, 3, 3> R_j =
+        Eigen::Quaternion<T>(q_j[3], q_j[0], q_j[1], q_j[2]).normalized().toRotationMatrix();
+    const Eigen::Matrix<T, 3, 3> D = R_j.transpose() * R_int;
+    residual[0] = 0.5 * (D(2, 1) - D(1, 2)) / sa_;
+    residual[1] = 0.5 * (D(0, 2) - D(2, 0)) / sa_;
+    residual[2] = 0.5 * (D(1, 0) - D(0, 1)) / sa_;
+    const SpinState<T> s = track.StateAt(t_end);
+    for (int k = 0; k < 3; ++k) residual[3 + k] = (s.h(k) - rate_j[k]) / sh_;
+    residual[6] = (rate_i[3] - rate_j[3]) / sn_;
+    return true;
+  }
+
+  static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid, double sigma_attitude_rad,
+                                     double sigma_h_rad_s, double sigma_n_rad_s) {
+    return new ceres::AutoDiffCostFunction<SpinNodeDefectResidual, 7, kSpinNodeQSize, kSpinNodeRateSize,
+                                           kSpinAeroSize, kSpinNodeQSize, kSpinNodeRateSize>(
+        new SpinNodeDefectResidual(std::move(grid), sigma_attitude_rad, sigma_h_rad_s, sigma_n_rad_s));
+  }
+
+ private:
+  std::shared_ptr<const SpinGrid> grid_;
+  double sa_, sh_, sn_;
+};
+
+}  // namespace spinaxis
