@@ -130,8 +130,7 @@ class Stage {
         if (data_.mag[j].s.weight > 0.0) samples.push_back(data_.mag[j].s);
       Node& nd = nodes_[i];
       if (!samples.empty()) {
-        p->AddResidualBlock(DynamicMagnetometerResidual::Create(v.grid, std::move(samples), c, cal_.motor),
-                            nullptr, nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(),
+        p->AddResidualBlock(new DynamicMagnetometerCost(v.grid, std::move(samples), c, cal_.motor), nullptr, nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(),
                             cal_.induced.data());
         present[i] = 1;
       }
@@ -305,9 +304,13 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       sc.join_hi = ahi - 1;
       st.Solve(sc, 20);
     }
-    if (++steps % 5 == 0) st.Solve(active(stride), 20);
+    if (++steps % 10 == 0) st.Solve(active(stride), 20);
   }
-  // ---- Everything free on all samples; the noise from the anchor's intervals; again. ----
+  // ---- Everything free, first on the growth's subset of the samples, then on all of them; the
+  // noise from the anchor's intervals; once more. ----
+  Scope coarse = active(stride);
+  coarse.cal_free = true;
+  st.Solve(coarse, o.max_iterations);
   Scope all = active(1);
   all.cal_free = true;
   ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);

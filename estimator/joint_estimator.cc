@@ -599,7 +599,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     if (!std::isfinite(candidates[h].coarse_cost)) continue;
     Blocks b = candidates[h].b;
     ceres::Problem full;
-    BuildProblem(data, assign, o, config, anchor_scope(1), &b, &full);
+    // The dynamic stage solves all samples again: its anchor is solved on every 4th.
+    BuildProblem(data, assign, o, config, anchor_scope(o.dynamics ? 4 : 1), &b, &full);
     const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
     if (s.IsSolutionUsable() && s.final_cost < best_cost) {
       best_cost = s.final_cost;
@@ -645,7 +646,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     sparse = true;
     assign = AssignData(data, pieces);
     ceres::Problem p;
-    BuildProblem(data, assign, o, config, anchor_scope(1), &best, &p);
+    BuildProblem(data, assign, o, config, anchor_scope(o.dynamics ? 4 : 1), &best, &p);
     joint_detail::RunJointSolver(&p, o.max_iterations, false);
   }
 

@@ -25,6 +25,7 @@
 //                                attitude's is only numerical.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <memory>
@@ -108,6 +109,87 @@ class DynamicMagnetometerResidual {
  private:
   std::shared_ptr<const SpinGrid> grid_;
   std::vector<MagnetometerResidualSample> samples_;
+  MagnetometerChainConstants constants_;
+  std::array<double, kMotorSize> motor_;
+};
+
+/// The same residual as DynamicMagnetometerResidual with the chain rule written out: the motion
+/// is integrated once with 11-dimensional Jets (node q, node rate, aero), the calibration chain is
+/// linear in bias and induced and the vendor curve's slope is exact, so the Jacobian of each
+/// sample is formed in doubles (measured ~3x faster than autodiff through 29-dimensional Jets;
+/// the test compares both). Needs dither_amplitude_mG = 0 (tabulate the averaged curve with
+/// VendorCurve::Dithered instead).
+class DynamicMagnetometerCost final : public ceres::CostFunction {
+ public:
+  /// As DynamicMagnetometerResidual; throws InputError when a dither amplitude is set.
+  DynamicMagnetometerCost(std::shared_ptr<const SpinGrid> grid, std::vector<MagnetometerResidualSample> samples,
+                          const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor)
+      : model_(grid, std::move(samples), constants, motor), grid_(std::move(grid)), constants_(constants),
+        motor_(motor) {
+    if (constants.dither_amplitude_mG.maxCoeff() > 0.0)
+      throw InputError("dynamic magnetometer cost: tabulate the dithered curve (VendorCurve::Dithered)");
+    set_num_residuals(model_.NumResiduals());
+    *mutable_parameter_block_sizes() = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize};
+  }
+
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    if (jacobians == nullptr) return model_(p[0], p[1], p[2], p[3], p[4], residuals);
+    using J = ceres::Jet<double, 11>;
+    J q[4], rate[4], aero[3];
+    for (int k = 0; k < 4; ++k) q[k] = J(p[0][k], k);
+    for (int k = 0; k < 4; ++k) rate[k] = J(p[1][k], 4 + k);
+    for (int k = 0; k < 3; ++k) aero[k] = J(p[2][k], 8 + k);
+    const SpinTrack<J> track(*grid_, SpinStateFromNode(q, rate), rate[3], aero);
+    const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
+    const Eigen::Matrix3d& G = chain.gain_axes();
+    const int n = num_residuals();
+    for (int b = 0; b < 5; ++b) {
+      if (jacobians[b] == nullptr) continue;
+      std::fill(jacobians[b], jacobians[b] + n * parameter_block_sizes()[static_cast<size_t>(b)], 0.0);
+    }
+    const std::vector<MagnetometerResidualSample>& samples = model_.samples();
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const MagnetometerResidualSample& s = samples[i];
+      double* r = residuals + 3 * i;
+      if (s.weight == 0.0) {
+        r[0] = r[1] = r[2] = 0.0;
+        continue;
+      }
+      const Eigen::Matrix<J, 3, 3> R = track.RotationAt(J(s.t_s));
+      const Eigen::Matrix<J, 3, 1> bJ = R.transpose() * s.field_NED_mG.template cast<J>();
+      Eigen::Vector3d b;
+      Eigen::Matrix<double, 3, 11> db;
+      for (int k = 0; k < 3; ++k) {
+        b(k) = bJ(k).a;
+        db.row(k) = bJ(k).v.transpose();
+      }
+      const Eigen::Vector3d Ab = constants_.axes_B * b;
+      const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
+      const double tau = s.t_s - constants_.bias_t_ref_s;
+      for (int j = 0; j < 3; ++j) {
+        const VendorCurve& curve = (*constants_.curves)[static_cast<size_t>(j)];
+        const double k = s.weight / constants_.sigma(j);
+        const size_t row = 3 * i + static_cast<size_t>(j);
+        r[j] = k * (curve.VoltsFromField(m(j)) - s.measured(j));
+        const double ks = k * curve.SlopeVoltsPerMg(m(j));
+        const Eigen::Matrix<double, 1, 11> dm = G.row(j) * db;
+        if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = ks * dm(c);
+        if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = ks * dm(4 + c);
+        if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = ks * dm(8 + c);
+        if (jacobians[3]) {
+          jacobians[3][row * 9 + j] = ks;
+          jacobians[3][row * 9 + 3 + j] = ks * tau;
+          jacobians[3][row * 9 + 6 + j] = ks * tau * tau;
+        }
+        if (jacobians[4]) for (int c = 0; c < 3; ++c) jacobians[4][row * 9 + 3 * j + c] = ks * Ab(c);
+      }
+    }
+    return true;
+  }
+
+ private:
+  DynamicMagnetometerResidual model_;
+  std::shared_ptr<const SpinGrid> grid_;
   MagnetometerChainConstants constants_;
   std::array<double, kMotorSize> motor_;
 };

@@ -150,6 +150,11 @@ class MagnetometerChain {
     line_.t_ref_s = constants.motor_t_ref_s;
   }
 
+  /// (I + Bmat) A: body field [mG] -> sensor field before the offsets [mG].
+  const Mat3& gain_axes() const { return gain_axes_; }
+  /// The field-independent part at t [s]: bias polynomial + motor line [mG].
+  Vec3 OffsetMg(const T& t_s) const { return BiasDriftMg(drift_, t_s) + MotorInterferenceMg(line_, t_s); }
+
   /// Predicted minus measured output of sample s for the body field field_B_mG [mG]: 3 values.
   template <MagnetometerOutput kOutput>
   void Error(const MagnetometerResidualSample& s, const Vec3& field_B_mG, T* error) const {

@@ -1,0 +1,198 @@
+// \brief Tests of the dynamic model's residuals (problems/dynamic_residuals.h): zero at a truth made
+// with the models, the analytic-chain cost equal to autodiff (values and Jacobians), the node
+// defect zero for a node integrated from its neighbour, bad input rejected.
+#include "problems/dynamic_residuals.h"
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <ceres/ceres.h>
+#include <gtest/gtest.h>
+
+#include "models/coning.h"
+#include "models/frames.h"
+#include "models/lunar_sensor.h"
+#include "models/magnetometer_model.h"
+#include "models/spin_dynamics.h"
+
+namespace spinaxis {
+namespace {
+
+// A torqued flow: the velocity direction turns slowly, kappa of order 1 1/s^2.
+SpinAeroSample Flow(double t) {
+  SpinAeroSample s;
+  s.v_hat_NED = Eigen::Vector3d(0.3 * std::cos(0.01 * t), 0.2, -0.93).normalized();
+  s.speed_factor = 1.0;
+  s.x = -0.05 * (t - 60.0);
+  return s;
+}
+
+struct Fixture {
+  std::shared_ptr<const SpinGrid> grid;
+  std::array<double, 4> q{};
+  std::array<double, 4> rate{};
+  std::array<double, 3> aero{0.0, -1.389, 0.02};
+  CalibrationBlocks cal;
+  MagnetometerChainConstants constants;
+  std::vector<MagnetometerResidualSample> samples;
+
+  Fixture() {
+    grid = std::make_shared<const SpinGrid>(SpinGrid::Make(60.0, 62.0, 0.05, Flow));
+    ConingParams<double> c;
+    c.L_NED = NedFromNeu<double>(Eigen::Vector3d(0.3, -0.2, 0.93)).normalized();
+    c.half_cone_rad = DegToRad(20.0);
+    c.precession_rate_rad_s = 0.72;
+    c.relative_spin_rate_rad_s = 35.0;
+    c.precession_phase_rad = 0.4;
+    c.spin_phase_rad = 1.1;
+    c.t_ref_s = 60.0;
+    NodeFromConing(c, 60.0, q.data(), rate.data());
+    const double bias[9] = {15, -22, 9, 0.004, -0.006, 0.003, 2e-5, 1e-5, -1.5e-5};
+    const double induced[9] = {0.01, 0.004, -0.003, 0.002, -0.008, 0.005, -0.004, 0.003, 0.012};
+    std::copy(bias, bias + 9, cal.bias.begin());
+    std::copy(induced, induced + 9, cal.induced.begin());
+    cal.bias_t_ref_s = 200.0;
+    constants = MagnetometerChainConstants::FromParams(MagnetometerParams::A09209_1(), 0.0,
+                                                       Eigen::Vector3d(0.002, 0.003, 0.004));
+    constants.bias_t_ref_s = cal.bias_t_ref_s;
+    // The truth: the track integrated independently here, through the magnetometer model chain.
+    const SpinTrack<double> track(*grid, SpinStateFromNode(q.data(), rate.data()), rate[3], aero.data());
+    const MagnetometerChain<double> chain(constants, cal.bias.data(), cal.induced.data(), cal.motor.data());
+    for (int i = 0; i < 150; ++i) {
+      MagnetometerResidualSample s;
+      s.t_s = 60.0 + 0.0133 * i;
+      s.field_NED_mG = NedFromNeu<double>(Eigen::Vector3d(200.0, -30.0 + 0.1 * i, -330.0));
+      const Eigen::Vector3d b = track.RotationAt(s.t_s).transpose() * s.field_NED_mG;
+      const Eigen::Vector3d m = chain.gain_axes() * b + chain.OffsetMg(s.t_s);
+      for (int j = 0; j < 3; ++j) s.measured(j) = (*constants.curves)[static_cast<size_t>(j)].VoltsFromField(m(j));
+      s.weight = i % 17 == 0 ? 0.5 : 1.0;
+      samples.push_back(s);
+    }
+  }
+};
+
+TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
+  Fixture su;
+  auto analytic = std::make_unique<DynamicMagnetometerCost>(su.grid, su.samples, su.constants, su.cal.motor);
+  std::unique_ptr<ceres::CostFunction> autodiff(
+      DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
+  ASSERT_EQ(analytic->num_residuals(), autodiff->num_residuals());
+  const int n = analytic->num_residuals();
+  // Zero at the truth.
+  {
+    const double* p[5] = {su.q.data(), su.rate.data(), su.aero.data(), su.cal.bias.data(), su.cal.induced.data()};
+    std::vector<double> r(static_cast<size_t>(n));
+    ASSERT_TRUE(analytic->Evaluate(p, r.data(), nullptr));
+    for (double v : r) EXPECT_NEAR(v, 0.0, 1e-8);
+  }
+  // Away from the truth: equal residuals and Jacobians.
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::array<double, 4> q = su.q, rate = su.rate;
+  std::array<double, 3> aero = su.aero;
+  for (double& v : q) v += 0.01 * g(rng);
+  for (int k = 0; k < 3; ++k) rate[static_cast<size_t>(k)] += 0.01 * g(rng);
+  rate[3] += 0.05;
+  aero[0] += 0.3;
+  CalibrationBlocks cal = su.cal;
+  for (int k = 0; k < 9; ++k)  // c0 [mG], c1 [mG/s], c2 [mG/s^2] about t_ref 200 s (tau ~ -140 s)
+    cal.bias[static_cast<size_t>(k)] += (k < 3 ? 0.5 : k < 6 ? 0.003 : 2e-5) * g(rng);
+  for (double& v : cal.induced) v += 0.01 * g(rng);
+  const double* p[5] = {q.data(), rate.data(), aero.data(), cal.bias.data(), cal.induced.data()};
+  const int sizes[5] = {4, 4, 3, 9, 9};
+  std::vector<std::vector<double>> ja(5), jd(5);
+  double* pa[5];
+  double* pd[5];
+  for (int b = 0; b < 5; ++b) {
+    ja[b].assign(static_cast<size_t>(n * sizes[b]), 0.0);
+    jd[b].assign(static_cast<size_t>(n * sizes[b]), 0.0);
+    pa[b] = ja[b].data();
+    pd[b] = jd[b].data();
+  }
+  std::vector<double> ra(static_cast<size_t>(n)), rd(static_cast<size_t>(n));
+  ASSERT_TRUE(analytic->Evaluate(p, ra.data(), pa));
+  ASSERT_TRUE(autodiff->Evaluate(p, rd.data(), pd));
+  double worst_r = 0.0, worst_j = 0.0, scale = 0.0;
+  for (int i = 0; i < n; ++i) worst_r = std::max(worst_r, std::abs(ra[i] - rd[i]));
+  for (int b = 0; b < 5; ++b)
+    for (size_t k = 0; k < ja[b].size(); ++k) {
+      worst_j = std::max(worst_j, std::abs(ja[b][k] - jd[b][k]));
+      scale = std::max(scale, std::abs(jd[b][k]));
+    }
+  EXPECT_LT(worst_r, 1e-9);
+  EXPECT_GT(scale, 1.0);  // the Jacobian is not trivially zero
+  EXPECT_LT(worst_j, 1e-8 * scale);
+}
+
+TEST(DynamicMagnetometer, RejectsADitherAmplitudeAndEmptyInput) {
+  Fixture su;
+  MagnetometerChainConstants c = su.constants;
+  c.dither_amplitude_mG = Eigen::Vector3d(27.0, 0.0, 0.0);
+  EXPECT_THROW(DynamicMagnetometerCost(su.grid, su.samples, c, su.cal.motor), InputError);
+  EXPECT_THROW(DynamicMagnetometerResidual(su.grid, {}, su.constants, su.cal.motor), InputError);
+  std::vector<MagnetometerResidualSample> bad = su.samples;
+  bad[3].measured(1) = std::nan("");
+  EXPECT_THROW(DynamicMagnetometerResidual(su.grid, bad, su.constants, su.cal.motor), InputError);
+}
+
+TEST(SpinNodeDefect, ZeroForTheIntegratedNeighbourAndSeesAJump) {
+  Fixture su;
+  const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
+                                su.aero.data());
+  std::array<double, 4> q1{}, rate1{};
+  NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
+  std::unique_ptr<ceres::CostFunction> f(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5));
+  const double* p[5] = {su.q.data(), su.rate.data(), su.aero.data(), q1.data(), rate1.data()};
+  double r[7];
+  ASSERT_TRUE(f->Evaluate(p, r, nullptr));
+  for (double v : r) EXPECT_NEAR(v, 0.0, 1e-6);
+  rate1[1] += 1e-3;  // a 1e-3 rad/s jump of h: 10 sigma
+  ASSERT_TRUE(f->Evaluate(p, r, nullptr));
+  EXPECT_NEAR(r[4], -10.0, 1e-6);
+  EXPECT_THROW(SpinNodeDefectResidual(su.grid, 0.0, 1e-4, 1e-5), InputError);
+}
+
+TEST(DynamicLunar, ReadoutAndAngleZeroAtTheTruth) {
+  Fixture su;
+  const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
+                                su.aero.data());
+  const double lambda = DegToRad(60.0), mu = DegToRad(2.0), clock = 0.004;
+  const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
+  // Angle items at the truth, stamped on the lunar clock (t_mag + clock).
+  std::vector<DynamicLunarItem> items;
+  for (int i = 0; i < 10; ++i) {
+    const double t_mag = 60.1 + 0.17 * i;
+    const Eigen::Vector3d m_B = track.RotationAt(t_mag).transpose() * moon_NED;
+    const LunarGeometryT<double> geo = LunarSensorGeometry(lambda, mu, m_B);
+    items.push_back({t_mag + clock, moon_NED, true, geo.angle_rad, 0.01});
+  }
+  std::unique_ptr<ceres::CostFunction> f(DynamicLunarResidual::Create(su.grid, items, lambda));
+  const double clock_b[1] = {clock}, mu_b[1] = {mu};
+  const double* p[5] = {su.q.data(), su.rate.data(), su.aero.data(), clock_b, mu_b};
+  std::vector<double> r(items.size());
+  ASSERT_TRUE(f->Evaluate(p, r.data(), nullptr));
+  for (double v : r) EXPECT_NEAR(v, 0.0, 1e-9);
+  // A readout: g changes sign within one spin; at the bisected crossing the residual is zero.
+  auto g_at = [&](double t) {
+    return LunarSensorGeometry(lambda, mu, Eigen::Vector3d(track.RotationAt(t).transpose() * moon_NED)).plane_residual;
+  };
+  double a = 60.5, b = 60.5;
+  while (g_at(a) * g_at(b + 0.005) > 0.0 && b < 60.8) b += 0.005;
+  b += 0.005;
+  ASSERT_LT(g_at(a) * g_at(b), 0.0);
+  for (int it = 0; it < 60; ++it) {
+    const double m = 0.5 * (a + b);
+    (g_at(a) * g_at(m) <= 0.0 ? b : a) = m;
+  }
+  std::unique_ptr<ceres::CostFunction> fr(
+      DynamicLunarResidual::Create(su.grid, {{0.5 * (a + b) + clock, moon_NED, false, 0.0, 1e-3}}, lambda));
+  double rr = 1.0;
+  ASSERT_TRUE(fr->Evaluate(p, &rr, nullptr));
+  EXPECT_NEAR(rr, 0.0, 1e-6);
+  EXPECT_THROW(DynamicLunarResidual(su.grid, {{60.5, moon_NED, false, 0.0, 0.0}}, lambda), InputError);
+}
+
+}  // namespace
+}  // namespace spinaxis
