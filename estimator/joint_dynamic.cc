@@ -161,7 +161,8 @@ class Stage {
     }
     if (sc.aero_free) {
       const Eigen::Vector3d mean(0.0, -10000.0 / kScaleHeightPrior_m, 0.0);
-      const Eigen::Vector3d sigma(10.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma);
+      // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
+      const Eigen::Vector3d sigma(3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma);
       p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(mean, sigma), nullptr, aero_.data());
     } else {
       p->SetParameterBlockConstant(aero_.data());
@@ -174,10 +175,29 @@ class Stage {
     }
   }
 
+  // One solve; when Ceres reports no usable solution the blocks are put back as they were.
   ceres::Solver::Summary Solve(const Scope& sc, int max_iterations) {
+    const std::vector<Node> nodes = nodes_;
+    const std::array<double, kSpinAeroSize> aero = aero_;
+    const CalibrationBlocks cal = cal_;
     ceres::Problem p;
     Build(sc, &p);
-    return RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
+    ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
+    if (!r.IsSolutionUsable() || !Finite()) {
+      nodes_ = nodes;
+      aero_ = aero;
+      cal_ = cal;
+    }
+    return r;
+  }
+
+  bool Finite() const {
+    for (const Node& nd : nodes_)
+      for (int k = 0; k < 4; ++k)
+        if (!std::isfinite(nd.q[static_cast<size_t>(k)]) || !std::isfinite(nd.rate[static_cast<size_t>(k)])) return false;
+    for (double a : aero_)
+      if (!std::isfinite(a)) return false;
+    return true;
   }
 
   // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
@@ -214,6 +234,13 @@ class Stage {
   void ExtendForward(size_t i) {
     const SpinTrack<double> track = Track(i);
     NodeFromTrack(track, iv_[i].t1, nodes_[i + 1].q.data(), nodes_[i + 1].rate.data());
+    CheckNode(i + 1);
+  }
+  void CheckNode(size_t i) const {
+    for (int k = 0; k < 4; ++k)
+      if (!std::isfinite(nodes_[i].q[static_cast<size_t>(k)]) || !std::isfinite(nodes_[i].rate[static_cast<size_t>(k)]))
+        throw ComputationError("joint estimator (dynamic): the motion integrated to " + std::to_string(iv_[i].t0) +
+                               " s is not finite (the torque model diverged)");
   }
   void ExtendBackward(size_t i) {
     const auto flow = [this](double t) { return Flow(t); };
@@ -221,6 +248,7 @@ class Stage {
     const Node& nd = nodes_[i];
     const SpinTrack<double> track(back, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3], aero_.data());
     NodeFromTrack(track, iv_[i - 1].t0, nodes_[i - 1].q.data(), nodes_[i - 1].rate.data());
+    CheckNode(i - 1);
   }
 
   FitData& data_;
@@ -251,9 +279,13 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   const size_t n = st.nodes_.size();
   // ---- The anchor's intervals on its closed form. ----
   const ConingParams<double> cone = ConingFromBlocks(anchor.L_NED.data(), anchor.motion.data(), anchor.t_ref_s);
+  // The growth starts on the middle half of the anchor, where its closed form is surely good (a
+  // torque reaching into the anchor's ends, untrimmed, made the first solve diverge: measured on a
+  // flight with dropouts).
+  const double quarter = 0.25 * (anchor.t_end_s - anchor.t_begin_s);
   size_t alo = n, ahi = 0;
   for (size_t i = 0; i < n; ++i) {
-    if (st.iv_[i].t0 >= anchor.t_begin_s - 1e-6 && st.iv_[i].t1 <= anchor.t_end_s + 1e-6) {
+    if (st.iv_[i].t0 >= anchor.t_begin_s + quarter - 1e-6 && st.iv_[i].t1 <= anchor.t_end_s - quarter + 1e-6) {
       alo = std::min(alo, i);
       ahi = std::max(ahi, i + 1);
     }

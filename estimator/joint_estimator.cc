@@ -552,63 +552,106 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
 
   // ---- Initialisation of the anchor and its hypotheses (coarse solves rank them). ----
   const SegmentBlocks anchor_piece = pieces[anchor];  // a copy: the layout may change
-  const JointInitResult init = InitialiseSegment(bundle, env, anchor_piece.t_begin_s, anchor_piece.t_end_s);
-  if (init.hypotheses.empty()) throw ComputationError("joint estimator: no initial hypothesis");
   const auto t_solve = Clock::now();
-  auto anchor_scope = [&](int stride) {
+  auto scope_of = [&](size_t n_pieces, size_t an, int stride) {
     ProblemScope sc;
-    sc.piece_data.assign(pieces.size(), 0);
-    sc.piece_join.assign(pieces.size(), 0);
-    sc.piece_free.assign(pieces.size(), 0);
-    sc.piece_data[anchor] = sc.piece_free[anchor] = 1;
+    sc.piece_data.assign(n_pieces, 0);
+    sc.piece_join.assign(n_pieces, 0);
+    sc.piece_free.assign(n_pieces, 0);
+    sc.piece_data[an] = sc.piece_free[an] = 1;
     sc.stride = stride;
     return sc;
   };
+  auto anchor_scope = [&](int stride) { return scope_of(pieces.size(), anchor, stride); };
   struct Candidate {
     Blocks b;
     double coarse_cost = INFINITY;
     std::string label;
   };
-  std::vector<Candidate> candidates;
-  const int tries = std::min<int>(o.hypotheses, static_cast<int>(init.hypotheses.size()));
-  for (int h = 0; h < tries; ++h) {
-    Candidate c;
-    c.b.pieces = pieces;
-    SegmentBlocks seg = init.hypotheses[h].segment;
-    c.b.pieces[anchor] = Continued(seg, anchor_piece.t_begin_s, anchor_piece.t_end_s);
-    c.b.cal = init.hypotheses[h].calibration;
-    c.b.cal.motor.fill(0.0);
-    c.b.cal.clock[0] = 0.0;
-    c.b.cal.lunar_mu[0] = config.instruments.lunar_sensor.mu_rad;
-    c.label = init.hypotheses[h].label;
-    const SegmentBlocks& a = c.b.pieces[anchor];
-    const double spin = std::abs(a.motion[2]) + std::abs(a.motion[1]);
-    data.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
-    ceres::Problem coarse;
-    BuildProblem(data, assign, o, config, anchor_scope(8), &c.b, &coarse);
-    const ceres::Solver::Summary s = joint_detail::RunJointSolver(&coarse, o.max_iterations, false);
-    if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
-    candidates.push_back(std::move(c));
-  }
-  std::sort(candidates.begin(), candidates.end(),
-            [](const Candidate& x, const Candidate& y) { return x.coarse_cost < y.coarse_cost; });
-  double best_cost = INFINITY;
+  // Initialisation on [ta, tb] as the anchor of `lay` (its index an, data as): the ranked
+  // hypotheses, each solved on every 8th batch; the best hypotheses_full of them on more. The
+  // result in *out, its cost returned (INFINITY: nothing usable).
+  auto solve_anchor = [&](double ta, double tb, const std::vector<SegmentBlocks>& lay, size_t an,
+                          const std::vector<PieceData>& as, Blocks* out) {
+    const JointInitResult init = InitialiseSegment(bundle, env, ta, tb);
+    std::vector<Candidate> candidates;
+    const int tries = std::min<int>(o.hypotheses, static_cast<int>(init.hypotheses.size()));
+    for (int h = 0; h < tries; ++h) {
+      Candidate c;
+      c.b.pieces = lay;
+      SegmentBlocks seg = init.hypotheses[h].segment;
+      c.b.pieces[an] = Continued(seg, ta, tb);
+      c.b.cal = init.hypotheses[h].calibration;
+      c.b.cal.motor.fill(0.0);
+      c.b.cal.clock[0] = 0.0;
+      c.b.cal.lunar_mu[0] = config.instruments.lunar_sensor.mu_rad;
+      c.label = init.hypotheses[h].label;
+      const SegmentBlocks& a = c.b.pieces[an];
+      const double spin = std::abs(a.motion[2]) + std::abs(a.motion[1]);
+      data.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
+      ceres::Problem coarse;
+      BuildProblem(data, as, o, config, scope_of(lay.size(), an, 8), &c.b, &coarse);
+      const ceres::Solver::Summary s = joint_detail::RunJointSolver(&coarse, o.max_iterations, false);
+      if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
+      candidates.push_back(std::move(c));
+    }
+    std::sort(candidates.begin(), candidates.end(),
+              [](const Candidate& x, const Candidate& y) { return x.coarse_cost < y.coarse_cost; });
+    double best_cost = INFINITY;
+    const int full_tries = std::min<int>(o.hypotheses_full, static_cast<int>(candidates.size()));
+    for (int h = 0; h < full_tries; ++h) {
+      if (!std::isfinite(candidates[h].coarse_cost)) continue;
+      Blocks b = candidates[h].b;
+      ceres::Problem full;
+      // The dynamic stage solves all samples again: its anchor is solved on every 4th.
+      BuildProblem(data, as, o, config, scope_of(lay.size(), an, o.dynamics ? 4 : 1), &b, &full);
+      const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
+      if (s.IsSolutionUsable() && s.final_cost < best_cost) {
+        best_cost = s.final_cost;
+        *out = b;
+        sol.hypothesis = candidates[h].label;
+      }
+    }
+    sol.hypotheses_tried += tries;
+    return best_cost;
+  };
   Blocks best;
-  const int full_tries = std::min<int>(o.hypotheses_full, static_cast<int>(candidates.size()));
-  for (int h = 0; h < full_tries; ++h) {
-    if (!std::isfinite(candidates[h].coarse_cost)) continue;
-    Blocks b = candidates[h].b;
-    ceres::Problem full;
-    // The dynamic stage solves all samples again: its anchor is solved on every 4th.
-    BuildProblem(data, assign, o, config, anchor_scope(o.dynamics ? 4 : 1), &b, &full);
-    const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
-    if (s.IsSolutionUsable() && s.final_cost < best_cost) {
-      best_cost = s.final_cost;
-      best = b;
-      sol.hypothesis = candidates[h].label;
+  double best_cost = solve_anchor(anchor_piece.t_begin_s, anchor_piece.t_end_s, pieces, anchor, assign, &best);
+  // A gross misfit (any axis above 0.05 V, ~15x the noise: measured on flights with telemetry
+  // dropouts where every hypothesis of a 240 s anchor failed, while one of its halves worked):
+  // the initialisation again on parts of the anchor, the first that fits continued to all of it.
+  constexpr double kGrossMisfitV = 0.05;
+  auto gross = [&](const Blocks& b, const std::vector<PieceData>& as, size_t an) {
+    return !std::isfinite(best_cost) || !(MagResidualRms(data, as, b, static_cast<int>(an)).maxCoeff() < kGrossMisfitV);
+  };
+  if (gross(best, assign, anchor)) {
+    const double ta = anchor_piece.t_begin_s, tb = anchor_piece.t_end_s, len = tb - ta;
+    for (const std::array<double, 2>& part : std::vector<std::array<double, 2>>{
+             {ta, ta + 0.5 * len}, {ta + 0.5 * len, tb}, {ta + 0.25 * len, tb - 0.25 * len}}) {
+      size_t an2 = 0;
+      const std::vector<SegmentBlocks> lay2 = PieceLayout(cuts, part[0], part[1], o.drift_piece_s, &an2);
+      const std::vector<PieceData> as2 = AssignData(data, lay2);
+      Blocks sub;
+      const double c2 = solve_anchor(part[0], part[1], lay2, an2, as2, &sub);
+      if (!std::isfinite(c2) || !(MagResidualRms(data, as2, sub, static_cast<int>(an2)).maxCoeff() < kGrossMisfitV))
+        continue;
+      Blocks grown;
+      grown.pieces = pieces;
+      grown.pieces[anchor] = Continued(sub.pieces[an2], ta, tb);
+      grown.cal = sub.cal;
+      ceres::Problem p;
+      BuildProblem(data, assign, o, config, anchor_scope(o.dynamics ? 4 : 1), &grown, &p);
+      const ceres::Solver::Summary s = joint_detail::RunJointSolver(&p, o.max_iterations, false);
+      if (s.IsSolutionUsable()) {
+        best = grown;
+        best_cost = s.final_cost;
+        char buf[80];
+        std::snprintf(buf, sizeof buf, " (initialised on %.1f-%.1f s)", part[0], part[1]);
+        sol.hypothesis += buf;
+        break;
+      }
     }
   }
-  sol.hypotheses_tried = tries;
   if (!std::isfinite(best_cost)) throw ComputationError("joint estimator: no usable solve");
 
   // ---- The anchor's ends: where its torque-free model misfits (a torque reaching into the
