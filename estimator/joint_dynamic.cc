@@ -21,7 +21,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr double kAltRef_m = 50000.0;          // x = 0 of the torque model [m]
-constexpr double kScaleHeightPrior_m = 7200.0;  // a1 prior mean = -10 km / this (ASSUMED)
+constexpr double kScaleHeightPrior_m = 7200.0;  // a1 prior mean = log(10 km / this) (ASSUMED)
 
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
@@ -145,7 +145,8 @@ class Stage {
     for (size_t i = sc.join_lo; i < sc.join_hi && i + 1 < n; ++i) {
       const double dt = iv_[i].t1 - iv_[i].t0;
       p->AddResidualBlock(
-          SpinNodeDefectResidual::Create(iv_[i].grid, 1e-5, o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt),
+          SpinNodeDefectResidual::Create(iv_[i].grid, 1e-5,
+                                         o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt) * HScale(i),
                                          o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt)),
           nullptr, nodes_[i].q.data(), nodes_[i].rate.data(), aero_.data(), nodes_[i + 1].q.data(),
           nodes_[i + 1].rate.data());
@@ -160,7 +161,7 @@ class Stage {
       }
     }
     if (sc.aero_free) {
-      const Eigen::Vector3d mean(0.0, -10000.0 / kScaleHeightPrior_m, 0.0);
+      const Eigen::Vector3d mean(0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0);
       // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
       const Eigen::Vector3d sigma(3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma);
       p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(mean, sigma), nullptr, aero_.data());
@@ -198,6 +199,38 @@ class Stage {
     for (double a : aero_)
       if (!std::isfinite(a)) return false;
     return true;
+  }
+
+  double HScale(size_t i) const { return i < h_scale_.size() ? h_scale_[i] : 1.0; }
+
+  // The process noise of h adapted to the joins' misfit: per join the squared normalised h
+  // defect (3 components, expected 1 each where the random walk is right), averaged over the
+  // joins within +-5; where that mean exceeds 1 the join's sigma grows by its square root (never
+  // shrinks). A torque the model lacks (e.g. a layered atmosphere) then widens the freedom and the
+  // covariance where it acts instead of leaving overconfident sigmas. Returns the largest factor.
+  double AdaptProcessNoise() {
+    const size_t n = nodes_.size();
+    if (n < 2) return 1.0;
+    std::vector<double> d(n - 1, 0.0);
+    for (size_t i = 0; i + 1 < n; ++i) {
+      const double dt = iv_[i].t1 - iv_[i].t0;
+      const SpinNodeDefectResidual f(iv_[i].grid, 1e-5, o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt) * HScale(i),
+                                     o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt));
+      double r[7];
+      f(nodes_[i].q.data(), nodes_[i].rate.data(), aero_.data(), nodes_[i + 1].q.data(), nodes_[i + 1].rate.data(), r);
+      d[i] = (r[3] * r[3] + r[4] * r[4] + r[5] * r[5]) / 3.0;
+    }
+    h_scale_.resize(n, 1.0);
+    double worst = 1.0;
+    for (size_t i = 0; i + 1 < n; ++i) {
+      const size_t a = i >= 5 ? i - 5 : 0, b = std::min(i + 6, n - 1);
+      double m = 0.0;
+      for (size_t k = a; k < b; ++k) m += d[k];
+      m /= static_cast<double>(b - a);
+      if (std::isfinite(m) && m > 1.0) h_scale_[i] *= std::sqrt(m);
+      worst = std::max(worst, h_scale_[i]);
+    }
+    return worst;
   }
 
   // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
@@ -257,8 +290,9 @@ class Stage {
   const JointOptions& o_;
   std::vector<Interval> iv_;
   std::vector<Node> nodes_;
-  std::array<double, kSpinAeroSize> aero_{0.0, -10000.0 / kScaleHeightPrior_m, 0.0};
+  std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0};
   CalibrationBlocks cal_;
+  std::vector<double> h_scale_;  // per join, the factor on the h process noise (AdaptProcessNoise)
 };
 
 // Axis tangent error e = (d_el, cos(el) d_az) [rad] of `axis` relative to `ref` (NEU).
@@ -343,6 +377,10 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   Scope coarse = active(stride);
   coarse.cal_free = true;
   st.Solve(coarse, o.max_iterations);
+  for (int pass = 0; pass < 2; ++pass) {  // measured: 4 passes were no better than 2
+    if (!(st.AdaptProcessNoise() > 1.05)) break;
+    st.Solve(coarse, o.max_iterations);
+  }
   Scope all = active(1);
   all.cal_free = true;
   ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);

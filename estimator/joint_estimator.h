@@ -88,8 +88,8 @@ struct JointOptions {
   double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;
   int dynamic_grow_window = 4;        ///< intervals solved at each growth step
   int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves
-  double aero_scale_prior_sigma = 0.7;      ///< prior sigma of a1 about -10 km / 7.2 km [-]
-  double aero_curvature_prior_sigma = 0.3;  ///< prior sigma of a2 about 0 [-]
+  double aero_scale_prior_sigma = 0.5;      ///< prior sigma of a1 about log(10 km / 7.2 km) [-]
+  double aero_curvature_prior_sigma = 0.3;  ///< prior sigma of a2 about 0 [1 / 10 km]
   int max_iterations = 60;       ///< Levenberg-Marquardt iterations per solve
   double clock_prior_sigma_s = 0.001;      ///< prior sigma of the lunar clock offset [s]
   double lunar_mu_prior_sigma_deg = 0.25;  ///< prior sigma of the lunar sensor azimuth [deg]

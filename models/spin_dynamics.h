@@ -20,10 +20,14 @@
 // models/coning.h with L = h / |h|, precession rate w_p = |h| (signed: h = w_p L), and
 // n = w_p cos(alpha) + w_r. NodeFromConing converts; the test checks both ways.
 //
-// Torque model: kappa(t) = exp(a0 + a1 x + a2 x^2) s [1/s^2], x = (altitude - alt_ref) / 10 km,
-// s = (|v| / 1000 m/s)^2: k q / I_t of an exponential atmosphere (a1 = -10 km / scale height) with
-// a quadratic correction for a real one. kappa > 0: a statically stable rocket. The trajectory
-// enters only through SpinAeroSample, tabulated at every half step of a SpinGrid.
+// Torque model: kappa(t) = exp(a0 - exp(a1) g(x)) s [1/s^2], x = (altitude - alt_ref) / 10 km,
+// s = (|v| / 1000 m/s)^2, g(x) = (exp(a2 x) - 1) / a2 (g = x at a2 = 0): k q / I_t of an
+// atmosphere whose log-density slope -exp(a1) exp(a2 x) per 10 km is always negative and changes
+// exponentially with height (a2 = 0: one scale height, exp(a1) = 10 km / H). The density thus
+// falls monotonically however the three are fitted (a quadratic in x, tried first, turned the
+// torque back up above 150 km on a layered atmosphere and the integration diverged). kappa > 0: a
+// statically stable rocket. The trajectory enters only through SpinAeroSample, tabulated at every
+// half step of a SpinGrid.
 //
 // Integration: classical RK4 on (e, y, h) with the fixed step of a SpinGrid (signed: backward
 // grids integrate backward), e and y re-orthonormalised after every step; between grid points the
@@ -62,8 +66,13 @@ struct SpinAeroSample {
 /// kappa [1/s^2] at one sample for aero = (a0, a1, a2).
 template <typename T>
 T SpinTorqueRate(const T* aero, const SpinAeroSample& s) {
+  using std::abs;
   using std::exp;
-  return exp(aero[0] + aero[1] * s.x + aero[2] * (s.x * s.x)) * s.speed_factor;
+  const T& b = aero[2];
+  const T bx = b * s.x;
+  // g(x) = (exp(b x) - 1) / b, by its series where b x is small (no 0 / 0 at b = 0).
+  const T g = abs(bx) < 1e-4 ? T(s.x) * (1.0 + bx * (0.5 + bx / 6.0)) : (exp(bx) - 1.0) / b;
+  return exp(aero[0] - exp(aero[1]) * g) * s.speed_factor;
 }
 
 /// Integrated part of the state.

@@ -130,8 +130,8 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   // dynamic model grows back to 80 s, where the preset's aero torque turns the axis by degrees
   // within seconds (the torque-free pieces reach 8.7 deg RMS on 62.8-90.2 s, closing note of
   // issue 5). Measured (seed 1): 0.13 deg RMS on the window (p95 0.18, err/sigma 0.54: a 70 s
-  // window sees little of the field's turn; the whole flight reaches 0.02 deg), aero a1 -1.36
-  // +- 0.18 (the exponential atmosphere's -10/7.2 = -1.389).
+  // window sees little of the field's turn; the whole flight reaches 0.02 deg), exp(aero a1) near
+  // the exponential atmosphere's 10 km / 7.2 km = 1.389.
   const SimulationResult sim =
       SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
   JointOptions o;
@@ -148,7 +148,7 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   EXPECT_LT(ev.window.axis_p95_deg, 0.4);
   EXPECT_GT(ev.window.error_over_sigma, 0.3);
   EXPECT_LT(ev.window.error_over_sigma, 2.0);
-  EXPECT_NEAR(sol.aero[1], -10.0 / 7.2, 0.2);
+  EXPECT_NEAR(std::exp(sol.aero[1]), 10.0 / 7.2, 0.2);  // 10 km / scale height
   // The torque-free pieces on the same window, for contrast.
   o.dynamics = false;
   const JointSolution pieces = SolveJoint(sim.bundle, o);

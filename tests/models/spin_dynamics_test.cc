@@ -186,12 +186,12 @@ SpinAeroSample FlowOf(const Trajectory& trajectory, double t_s) {
 }
 
 // The aero coefficients that reproduce k q / I_t of the exponential atmosphere exactly:
-// kappa = exp(a0 + a1 x) s = (k / I_t) 1.225 exp(-alt_ref / 7200) exp(-(alt - alt_ref) / 7200)
+// kappa = exp(a0 - exp(a1) x) s = (k / I_t) 1.225 exp(-alt_ref / 7200) exp(-(alt - alt_ref) / 7200)
 //         * 0.5 * 1e6 * (|v| / 1000)^2 = (k / I_t) * 0.5 * rho(alt) |v|^2 = k q / I_t.
 std::array<double, kSpinAeroSize> ExponentialAero() {
   return {std::log(kRestoring_Nm_per_Pa_rad / kTransverseInertia_kgm2 * 1.225 * 0.5 * 1e6 *
                    std::exp(-kAltRef_m / 7200.0)),
-          -10000.0 / 7200.0, 0.0};
+          std::log(10000.0 / 7200.0), 0.0};
 }
 
 TEST(SpinDynamicsAero, TorqueRateEqualsRestoringTorqueOverTransverseInertia) {

@@ -33,7 +33,7 @@ struct Fixture {
   std::shared_ptr<const SpinGrid> grid;
   std::array<double, 4> q{};
   std::array<double, 4> rate{};
-  std::array<double, 3> aero{0.0, -1.389, 0.02};
+  std::array<double, 3> aero{0.0, 0.3285, -0.02};
   CalibrationBlocks cal;
   MagnetometerChainConstants constants;
   std::vector<MagnetometerResidualSample> samples;
