@@ -441,7 +441,18 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names,
                                                 &sol->observability);
   const int free_cols = static_cast<int>(cov.rows());
+  // The torque-free anchor the stage started from, under the names of the pieces' model (sigma
+  // NaN: not re-estimated here), so that tools reading the anchor (bench/scipy_joint.py) work.
   sol->parameters.clear();
+  {
+    const ElAz L_elaz = ElAzFromN(NeuFromNed<double>(Eigen::Vector3d(anchor.L_NED.data())));
+    sol->parameters.push_back({"L.elevation_deg", RadToDeg(L_elaz.el_rad), NAN});
+    sol->parameters.push_back({"L.azimuth_deg", RadToDeg(L_elaz.az_rad), NAN});
+    const char* motion_names[5] = {"motion.half_cone_rad", "motion.precession_rate_rad_s",
+                                   "motion.relative_spin_rate_rad_s", "motion.precession_phase_rad",
+                                   "motion.spin_phase_rad"};
+    for (int i = 0; i < 5; ++i) sol->parameters.push_back({motion_names[i], anchor.motion[static_cast<size_t>(i)], NAN});
+  }
   for (int i = 0; i < 3; ++i)
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   {

@@ -548,6 +548,11 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   std::vector<SegmentBlocks> pieces =
       PieceLayout(cuts, cuts[anchor_segment], cuts[anchor_segment + 1], o.drift_piece_s, &anchor);
   bool sparse = pieces.size() > 1;
+  // The dynamic model where the config says the motion is not torque-free: a window with a
+  // drifting segment besides the anchor. A window inside one segment is one torque-free piece
+  // (measured, seed 1, 120-200 s: 0.031 deg as one piece, 0.54 deg with the dynamic model, whose
+  // torque model no data there constrain).
+  const bool dynamics = o.dynamics && pieces.size() > 1;
   std::vector<PieceData> assign = AssignData(data, pieces);
 
   // ---- Initialisation of the anchor and its hypotheses (coarse solves rank them). ----
@@ -604,7 +609,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       Blocks b = candidates[h].b;
       ceres::Problem full;
       // The dynamic stage solves all samples again: its anchor is solved on every 4th.
-      BuildProblem(data, as, o, config, scope_of(lay.size(), an, o.dynamics ? 4 : 1), &b, &full);
+      BuildProblem(data, as, o, config, scope_of(lay.size(), an, dynamics ? 4 : 1), &b, &full);
       const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
       if (s.IsSolutionUsable() && s.final_cost < best_cost) {
         best_cost = s.final_cost;
@@ -640,7 +645,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       grown.pieces[anchor] = Continued(sub.pieces[an2], ta, tb);
       grown.cal = sub.cal;
       ceres::Problem p;
-      BuildProblem(data, assign, o, config, anchor_scope(o.dynamics ? 4 : 1), &grown, &p);
+      BuildProblem(data, assign, o, config, anchor_scope(dynamics ? 4 : 1), &grown, &p);
       const ceres::Solver::Summary s = joint_detail::RunJointSolver(&p, o.max_iterations, false);
       if (s.IsSolutionUsable()) {
         best = grown;
@@ -658,7 +663,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   // anchor segment, e.g. the last of the atmosphere on ascent), the anchor shrinks and its ends
   // drift. Blocks of anchor_block_s; a misfit block has an RMS error above anchor_trim_factor x
   // the median block; at most a quarter of the anchor goes from each end; two passes. ----
-  for (int pass = 0; pass < 2 && o.anchor_trim_factor > 0.0; ++pass) {
+  // (Not for the dynamic stage: it starts on the anchor's middle half and integrates the torque.)
+  for (int pass = 0; pass < 2 && o.anchor_trim_factor > 0.0 && !dynamics; ++pass) {
     const SegmentBlocks a = best.pieces[anchor];
     std::vector<double> edges, rms;
     for (double ta = a.t_begin_s; ta < a.t_end_s - 1e-9; ta += o.anchor_block_s) {
@@ -689,7 +695,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     sparse = true;
     assign = AssignData(data, pieces);
     ceres::Problem p;
-    BuildProblem(data, assign, o, config, anchor_scope(o.dynamics ? 4 : 1), &best, &p);
+    BuildProblem(data, assign, o, config, anchor_scope(dynamics ? 4 : 1), &best, &p);
     joint_detail::RunJointSolver(&p, o.max_iterations, false);
   }
 
@@ -729,7 +735,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
     }
   };
-  if (o.dynamics) {
+  if (dynamics) {
     data.constants.sigma = MagResidualRms(data, assign, best, static_cast<int>(anchor))
                                .cwiseMax(Eigen::Vector3d::Constant(1e-4));
     estimate_lunar_noise(true);  // the anchor's motion stands in where the pieces are not solved

@@ -26,6 +26,11 @@
 //   7. attitude at output_rate_hz with the axis covariance propagated from its piece's block,
 //      scaled by the piece's reduced chi-square where the model misfits (the noise is measured on
 //      the anchor).
+// With JointOptions::dynamics (the default) steps 5-7 are replaced by the dynamic stage
+// (estimator/joint_dynamic.h): nodes every dynamic_node_s over the whole window, the motion between
+// them integrated under the aerodynamic restoring torque (models/spin_dynamics.h), grown outward
+// from the anchor and solved with the calibration; the torque-free pieces remain for --no-dynamics.
+// An anchor whose every hypothesis misfits grossly (> 0.05 V) is initialised again on its halves.
 // Not yet modelled (so reported, not hidden): the motor line inside the fit, the photometer
 // intensity residual, rate jumps at events (the drift prior spans every join).
 #pragma once
