@@ -976,9 +976,15 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
   // summary.json
   JsonValue summary = SummaryProvenance(config, seed);
   summary.Set("method", "joint")
-      .Set("model", "torque-free coning pieces (models/coning.h): the anchor segment one piece, "
-                    "drifting segments pieces tied by continuity and a random-walk prior; shared "
-                    "calibration; motor line removed by a low-pass before the fit")
+      .Set("model", sol.dynamic
+                        ? "dynamic: nodes every dynamic_node_s, the motion between them integrated under "
+                          "the aerodynamic restoring torque (models/spin_dynamics.h), aero.a0-a2 its "
+                          "atmosphere; pieces[] the osculating coning of each node (phases 0); L.* and "
+                          "motion.* the torque-free anchor it started from; shared calibration"
+                        : "torque-free coning pieces (models/coning.h): the anchor segment one piece, "
+                          "drifting segments pieces tied by continuity and a random-walk prior; shared "
+                          "calibration; motor line removed by a low-pass before the fit")
+      .Set("dynamic", sol.dynamic)
       .Set("window_s", JsonValue::NumberArray({sol.t_begin_s, sol.t_end_s}));
   JsonValue params = JsonValue::MakeArray();
   for (const EstimatedParameter& p : sol.parameters) {
