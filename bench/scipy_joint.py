@@ -142,6 +142,13 @@ class Problem:
         self.t0, self.t1 = summary["window_s"]
         trim = summary.get("anchor_trimmed_s", [0.0, 0.0])
         self.bias_t_ref = 0.5 * ((self.ta - trim[0]) + (self.tb + trim[1]))
+        if summary.get("dynamic") and "anchor_segment" in summary:
+            # The dynamic model's pieces are its 2 s intervals: the torque-free anchor it started
+            # from (L.*, motion.*) is summary["anchor_segment"], its bias t_ref bias_t_ref_s.
+            self.ta, self.tb = summary["anchor_segment"]["t_s"]
+            self.t_ref = float(summary["anchor_segment"]["t_ref_s"])
+            self.last_piece = abs(self.tb - self.t1) < 1e-6
+            self.bias_t_ref = float(summary["bias_t_ref_s"])
         par = {p["name"]: p["value"] for p in summary["parameters"]}
         el, az = math.radians(par["L.elevation_deg"]), math.radians(par["L.azimuth_deg"])
         Ln = unit_n(el, az)

@@ -1032,6 +1032,11 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                          k < sol.piece_covariance_inflation.size() ? sol.piece_covariance_inflation[k] : 1.0));
   }
   summary.Set("pieces", std::move(pieces));
+  // The torque-free anchor (the one piece of L.* and motion.*; with the dynamic model the pieces
+  // above are its intervals instead): its span and the reference time of its phases.
+  summary.Set("anchor_segment", JsonValue::MakeObject()
+                                    .Set("t_s", JsonValue::NumberArray({sol.segment.t_begin_s, sol.segment.t_end_s}))
+                                    .Set("t_ref_s", sol.segment.t_ref_s));
   summary.Set("lowpassed_line_amplitude_mG",
               JsonValue::NumberArray({sol.lowpassed_line_amplitude_mG(0), sol.lowpassed_line_amplitude_mG(1),
                                       sol.lowpassed_line_amplitude_mG(2)}));
