@@ -9,6 +9,11 @@
 
 namespace spinaxis {
 
+std::shared_ptr<const Trajectory> BundleTrajectory(const FlightBundle& bundle) {
+  if (bundle.trajectory) return std::make_shared<TabulatedTrajectory>(bundle.config.site, *bundle.trajectory);
+  return MakeTrajectory(bundle.config);
+}
+
 std::shared_ptr<const Trajectory> MakeTrajectory(const FlightConfig& config) {
   if (config.trajectory.source == TrajectoryConfig::Source::kFile) {
     const std::string path = config.ResolvePath(config.trajectory.file);

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 
+#include "estimator/bundle.h"
 #include "estimator/flight_config.h"
 #include "models/geomagnetic_field.h"
 #include "models/moon.h"
@@ -70,5 +71,9 @@ class EnvironmentTable {
 
 /// The trajectory a config describes (ballistic, or its trajectory file). Throws InputError.
 std::shared_ptr<const Trajectory> MakeTrajectory(const FlightConfig& config);
+
+/// The trajectory of a bundle: its trajectory.csv when it has one, else its config's
+/// (MakeTrajectory). Throws InputError.
+std::shared_ptr<const Trajectory> BundleTrajectory(const FlightBundle& bundle);
 
 }  // namespace spinaxis

@@ -1,15 +1,84 @@
 // \brief What every solve of the joint estimator shares: solver settings, calibration priors,
 // the covariance from J^T J in the tangent space (estimator/joint_data.h).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include <Eigen/Eigenvalues>
 
 #include "estimator/joint_data.h"
 #include "models/frames.h"
+#include "models/lunar_sensor.h"
 #include "problems/prior_residuals.h"
 
 namespace spinaxis::joint_detail {
+
+const std::vector<std::string>& PieceNames() {
+  static const std::vector<std::string> n = {
+      "L.tangent_1", "L.tangent_2", "motion.half_cone_rad", "motion.precession_rate_rad_s",
+      "motion.relative_spin_rate_rad_s", "motion.precession_phase_rad", "motion.spin_phase_rad"};
+  return n;
+}
+
+std::vector<std::string> CalibrationNames() {
+  std::vector<std::string> n;
+  const char* ax = "xyz";
+  for (const char* k : {"c0", "c1", "c2"})
+    for (int i = 0; i < 3; ++i) n.push_back(std::string("bias.") + k + "_" + ax[i]);
+  for (int i = 0; i < 9; ++i) n.push_back("induced.b" + std::to_string(i + 1));
+  n.push_back("clock_s");
+  n.push_back("lunar_mu_rad");
+  return n;
+}
+
+void AppendCalibrationParameters(const CalibrationBlocks& cal, const Eigen::MatrixXd& cov, int first_col,
+                                 std::vector<EstimatedParameter>* parameters) {
+  const std::vector<const double*> values = {cal.bias.data(), cal.induced.data(), cal.clock.data(),
+                                             cal.lunar_mu.data()};
+  const int sizes[4] = {9, 9, 1, 1};
+  const std::vector<std::string> names = CalibrationNames();
+  int col = first_col;
+  size_t ni = 0;
+  for (size_t blk = 0; blk < values.size() && col < cov.rows(); ++blk)
+    for (int i = 0; i < sizes[blk]; ++i, ++col, ++ni)
+      parameters->push_back({names[ni], values[blk][i], std::sqrt(std::max(cov(col, col), 0.0))});
+}
+
+Eigen::Vector2d AxisTangentError(const Eigen::Vector3d& axis_N, const ElAz& ref) {
+  const ElAz a = ElAzFromN(axis_N);
+  return {a.el_rad - ref.el_rad, std::cos(ref.el_rad) * WrapPi(a.az_rad - ref.az_rad)};
+}
+
+SolutionAttitudeRow AttitudeRowWithAxisCovariance(double t_s, const Eigen::Matrix3d& R_NED_B,
+                                                  const Eigen::Matrix2d& Pe) {
+  SolutionAttitudeRow row;
+  row.attitude = AttitudeSampleFromRotation(t_s, R_NED_B);
+  row.cov_ee_rad2 = Pe(0, 0);
+  row.cov_ea_rad2 = Pe(0, 1);
+  row.cov_aa_rad2 = Pe(1, 1);
+  row.sigma_axis_rad = std::sqrt(std::max(Pe(0, 0) + Pe(1, 1), 0.0));
+  return row;
+}
+
+void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Matrix3d(double)>& rotation_at,
+                             const CalibrationBlocks& cal, bool use_lunar_angles, JointSolution* sol) {
+  double s2 = 0.0, a2 = 0.0;
+  size_t na = 0;
+  for (const Readout& r : data.readouts) {
+    const Eigen::Matrix3d R = rotation_at(r.t_s - cal.clock[0]);
+    const LunarGeometryT<double> g =
+        LunarSensorGeometry(data.lunar_lambda_rad, cal.lunar_mu[0], Eigen::Vector3d(R.transpose() * r.moon_NED));
+    s2 += std::pow(std::asin(std::clamp(g.plane_residual, -1.0, 1.0)), 2);
+    if (std::isfinite(r.angle_rad)) {
+      a2 += std::pow(WrapPi(g.angle_rad - r.angle_rad), 2);
+      ++na;
+    }
+  }
+  sol->readouts_used = data.readouts.size();
+  sol->angles_used = na + (use_lunar_angles ? data.angles.size() : 0);
+  sol->readout_rms_deg = data.readouts.empty() ? NAN : RadToDeg(std::sqrt(s2 / data.readouts.size()));
+  sol->angle_rms_deg = na == 0 ? NAN : RadToDeg(std::sqrt(a2 / na));
+}
 
 ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iterations, bool sparse) {
   ceres::Solver::Options so;

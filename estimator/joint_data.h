@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 
 #include "estimator/flight_config.h"
 #include "estimator/joint_estimator.h"
+#include "estimator/solution_output.h"
 #include "models/frames.h"
 #include "problems/magnetometer_residual.h"
 
@@ -43,6 +45,34 @@ struct FitData {
   double readout_sigma_g = 1e-3;
   size_t rejected = 0;
 };
+
+/// Names of a torque-free piece's tangent columns in covariance order: L.tangent_1/2, then the
+/// five motion.* of problems/joint_parameters.h.
+const std::vector<std::string>& PieceNames();
+
+/// Names of the calibration's tangent columns in covariance order: bias.c0_x .. c2_z,
+/// induced.b1 .. b9, clock_s, lunar_mu_rad.
+std::vector<std::string> CalibrationNames();
+
+/// Appends the calibration's values with their 1-sigma from cov, whose column first_col is c0_x
+/// (the blocks in CalibrationNames order; those past cov's last column, e.g. no lunar data, are
+/// left out).
+void AppendCalibrationParameters(const CalibrationBlocks& cal, const Eigen::MatrixXd& cov, int first_col,
+                                 std::vector<EstimatedParameter>* parameters);
+
+/// Axis tangent error e = (d_el, cos(el) d_az) [rad] of `axis_N` relative to `ref` (NEU).
+Eigen::Vector2d AxisTangentError(const Eigen::Vector3d& axis_N, const ElAz& ref);
+
+/// The attitude row at t [s] for R_NED_B and the 2x2 covariance Pe [rad^2] of its axis error
+/// (d_el, cos(el) d_az); sigma_axis = sqrt(trace).
+SolutionAttitudeRow AttitudeRowWithAxisCovariance(double t_s, const Eigen::Matrix3d& R_NED_B,
+                                                  const Eigen::Matrix2d& Pe);
+
+/// Fills sol's lunar residual statistics (readout out-of-plane RMS, direct-angle RMS, counts) for
+/// the attitude rotation_at(t) [R_NED_B at magnetometer time t] and the calibration's clock and
+/// lunar azimuth.
+void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Matrix3d(double)>& rotation_at,
+                             const CalibrationBlocks& cal, bool use_lunar_angles, JointSolution* sol);
 
 /// Levenberg-Marquardt with a large initial trust region; dense or sparse normal Cholesky.
 ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iterations, bool sparse);

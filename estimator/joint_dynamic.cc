@@ -295,12 +295,6 @@ class Stage {
   std::vector<double> h_scale_;  // per join, the factor on the h process noise (AdaptProcessNoise)
 };
 
-// Axis tangent error e = (d_el, cos(el) d_az) [rad] of `axis` relative to `ref` (NEU).
-Eigen::Vector2d TangentError(const Eigen::Vector3d& axis_N, const ElAz& ref) {
-  const ElAz a = ElAzFromN(axis_N);
-  return {a.el_rad - ref.el_rad, std::cos(ref.el_rad) * WrapPi(a.az_rad - ref.az_rad)};
-}
-
 }  // namespace
 
 void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajectory& trajectory,
@@ -430,17 +424,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     blocks.push_back(st.cal_.clock.data());
     blocks.push_back(st.cal_.lunar_mu.data());
   }
-  const char* ax = "xyz";
-  std::vector<std::string> cal_names;
-  for (const char* k : {"c0", "c1", "c2"})
-    for (int i = 0; i < 3; ++i) cal_names.push_back(std::string("bias.") + k + "_" + ax[i]);
-  for (int i = 0; i < 9; ++i) cal_names.push_back("induced.b" + std::to_string(i + 1));
-  cal_names.push_back("clock_s");
-  cal_names.push_back("lunar_mu_rad");
-  for (const std::string& nm : cal_names) names.push_back(nm);
+  for (const std::string& nm : CalibrationNames()) names.push_back(nm);
   const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names,
                                                 &sol->observability);
-  const int free_cols = static_cast<int>(cov.rows());
   // The torque-free anchor the stage started from, under the names of the pieces' model (sigma
   // NaN: not re-estimated here), so that tools reading the anchor (bench/scipy_joint.py) work.
   sol->parameters.clear();
@@ -448,23 +434,12 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     const ElAz L_elaz = ElAzFromN(NeuFromNed<double>(Eigen::Vector3d(anchor.L_NED.data())));
     sol->parameters.push_back({"L.elevation_deg", RadToDeg(L_elaz.el_rad), NAN});
     sol->parameters.push_back({"L.azimuth_deg", RadToDeg(L_elaz.az_rad), NAN});
-    const char* motion_names[5] = {"motion.half_cone_rad", "motion.precession_rate_rad_s",
-                                   "motion.relative_spin_rate_rad_s", "motion.precession_phase_rad",
-                                   "motion.spin_phase_rad"};
-    for (int i = 0; i < 5; ++i) sol->parameters.push_back({motion_names[i], anchor.motion[static_cast<size_t>(i)], NAN});
+    for (int i = 0; i < 5; ++i)
+      sol->parameters.push_back({PieceNames()[static_cast<size_t>(2 + i)], anchor.motion[static_cast<size_t>(i)], NAN});
   }
   for (int i = 0; i < 3; ++i)
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
-  {
-    const std::vector<double*> values = {st.cal_.bias.data(), st.cal_.induced.data(), st.cal_.clock.data(),
-                                         st.cal_.lunar_mu.data()};
-    const std::vector<int> sizes = {9, 9, 1, 1};
-    int c = cal_col;
-    size_t ni = 0;
-    for (size_t b = 0; b < values.size() && c < free_cols; ++b)
-      for (int i = 0; i < sizes[b]; ++i, ++c, ++ni)
-        sol->parameters.push_back({cal_names[ni], values[b][i], std::sqrt(std::max(cov(c, c), 0.0))});
-  }
+  AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
 
   // ---- Per interval: residual RMS, inflation, the osculating coning of its node. ----
@@ -552,34 +527,13 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     const ElAz ref = ElAzFromN(AxisN(R));
     Eigen::Matrix<double, 2, 10> J;
     for (int c = 0; c < 10; ++c)
-      J.col(c) = TangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t)), ref) / hstep;
-    const Eigen::Matrix2d Pe = J * P * J.transpose();
-    SolutionAttitudeRow row;
-    row.attitude = AttitudeSampleFromRotation(t, R);
-    row.cov_ee_rad2 = Pe(0, 0);
-    row.cov_ea_rad2 = Pe(0, 1);
-    row.cov_aa_rad2 = Pe(1, 1);
-    row.sigma_axis_rad = std::sqrt(std::max(Pe(0, 0) + Pe(1, 1), 0.0));
-    sol->attitude.rows.push_back(row);
+      J.col(c) = AxisTangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t)), ref) / hstep;
+    sol->attitude.rows.push_back(AttitudeRowWithAxisCovariance(t, R, J * P * J.transpose()));
   }
 
   // ---- Lunar residual statistics. ----
-  double s2 = 0.0, a2 = 0.0;
-  size_t na = 0;
-  for (const Readout& r : data.readouts) {
-    const Eigen::Matrix3d R = st.Track(st.IntervalAt(r.t_s)).RotationAt(r.t_s - st.cal_.clock[0]);
-    const LunarGeometryT<double> g = LunarSensorGeometry(data.lunar_lambda_rad, st.cal_.lunar_mu[0],
-                                                         Eigen::Vector3d(R.transpose() * r.moon_NED));
-    s2 += std::pow(std::asin(std::clamp(g.plane_residual, -1.0, 1.0)), 2);
-    if (std::isfinite(r.angle_rad)) {
-      a2 += std::pow(WrapPi(g.angle_rad - r.angle_rad), 2);
-      ++na;
-    }
-  }
-  sol->readouts_used = data.readouts.size();
-  sol->angles_used = na + (o.use_lunar_angles ? data.angles.size() : 0);
-  sol->readout_rms_deg = data.readouts.empty() ? NAN : RadToDeg(std::sqrt(s2 / data.readouts.size()));
-  sol->angle_rms_deg = na == 0 ? NAN : RadToDeg(std::sqrt(a2 / na));
+  LunarResidualStatistics(
+      data, [&](double t) { return st.Track(st.IntervalAt(t)).RotationAt(t); }, st.cal_, o.use_lunar_angles, sol);
 }
 
 }  // namespace spinaxis::joint_detail

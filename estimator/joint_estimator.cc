@@ -193,30 +193,6 @@ void BuildProblem(const FitData& data, const std::vector<PieceData>& assign, con
   if (problem->HasParameterBlock(b->cal.motor.data())) problem->SetParameterBlockConstant(b->cal.motor.data());
 }
 
-// Names of the free tangent coordinates of one piece and of the calibration, in covariance order.
-const std::vector<std::string>& PieceNames() {
-  static const std::vector<std::string> n = {
-      "L.tangent_1", "L.tangent_2", "motion.half_cone_rad", "motion.precession_rate_rad_s",
-      "motion.relative_spin_rate_rad_s", "motion.precession_phase_rad", "motion.spin_phase_rad"};
-  return n;
-}
-std::vector<std::string> CalibrationNames() {
-  std::vector<std::string> n;
-  const char* ax = "xyz";
-  for (const char* k : {"c0", "c1", "c2"})
-    for (int i = 0; i < 3; ++i) n.push_back(std::string("bias.") + k + "_" + ax[i]);
-  for (int i = 0; i < 9; ++i) n.push_back("induced.b" + std::to_string(i + 1));
-  n.push_back("clock_s");
-  n.push_back("lunar_mu_rad");
-  return n;
-}
-
-// Axis tangent error e = (d_el, cos(el) d_az) [rad] of `axis` relative to `ref` (NEU).
-Eigen::Vector2d AxisTangentError(const Eigen::Vector3d& axis_N, const ElAz& ref) {
-  const ElAz a = ElAzFromN(axis_N);
-  return {a.el_rad - ref.el_rad, std::cos(ref.el_rad) * WrapPi(a.az_rad - ref.az_rad)};
-}
-
 ConingParams<double> PieceConing(const SegmentBlocks& s) {
   return ConingFromBlocks(s.L_NED.data(), s.motion.data(), s.t_ref_s);
 }
@@ -370,9 +346,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const auto t_start = Clock::now();
   o.Check();
   const FlightConfig& config = bundle.config;
-  std::shared_ptr<const Trajectory> trajectory =
-      bundle.trajectory ? std::make_shared<TabulatedTrajectory>(config.site, *bundle.trajectory)
-                        : MakeTrajectory(config);
+  std::shared_ptr<const Trajectory> trajectory = BundleTrajectory(bundle);
   const Environment env(config, trajectory);
   const MagnetometerSamples& mag = bundle.magnetometer;
   if (mag.size() < 1000) throw InputError("joint estimator: fewer than 1000 magnetometer samples");
@@ -857,13 +831,12 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const int np7 = 7 * static_cast<int>(best.pieces.size());
   std::vector<std::string> names;
   for (size_t k = 0; k < best.pieces.size(); ++k) {
-    for (const std::string& nm : PieceNames())
+    for (const std::string& nm : joint_detail::PieceNames())
       names.push_back(best.pieces.size() == 1 ? nm : "piece" + std::to_string(k) + "." + nm);
   }
-  for (const std::string& nm : CalibrationNames()) names.push_back(nm);
+  for (const std::string& nm : joint_detail::CalibrationNames()) names.push_back(nm);
   const Eigen::MatrixXd cov = joint_detail::TangentCovariance(&final_problem, free_blocks,
                                                               {best.cal.motor.data()}, names, &sol.observability);
-  const int free_cols = static_cast<int>(cov.rows());
   // Parameters with sigmas: the anchor's motion (L as its elevation/azimuth in NEU), calibration.
   {
     const int a0 = 7 * static_cast<int>(anchor);
@@ -873,20 +846,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     sol.parameters.push_back({"L.elevation_deg", RadToDeg(L_elaz.el_rad), RadToDeg(sigma_L)});
     sol.parameters.push_back({"L.azimuth_deg", RadToDeg(L_elaz.az_rad), NAN});
     for (int i = 0; i < 5; ++i) {
-      sol.parameters.push_back({PieceNames()[2 + i], a.motion[i],
+      sol.parameters.push_back({joint_detail::PieceNames()[2 + i], a.motion[i],
                                 std::sqrt(std::max(cov(a0 + 2 + i, a0 + 2 + i), 0.0))});
     }
-    const std::vector<double*> values = {best.cal.bias.data(), best.cal.induced.data(),
-                                         best.cal.clock.data(), best.cal.lunar_mu.data()};
-    const std::vector<int> sizes = {9, 9, 1, 1};
-    const std::vector<std::string> cal_names = CalibrationNames();
-    int col = np7;
-    size_t ni = 0;
-    for (size_t blk = 0; blk < values.size() && col < free_cols; ++blk) {
-      for (int i = 0; i < sizes[blk]; ++i, ++col, ++ni) {
-        sol.parameters.push_back({cal_names[ni], values[blk][i], std::sqrt(std::max(cov(col, col), 0.0))});
-      }
-    }
+    joint_detail::AppendCalibrationParameters(best.cal, cov, np7, &sol.parameters);
   }
   sol.seconds_covariance = Seconds(t_cov, Clock::now());
 
@@ -926,38 +889,16 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       } else {
         motion[c - 2] += h;
       }
-      Je.col(c) = AxisTangentError(axis_at(L, motion), ref) / h;
+      Je.col(c) = joint_detail::AxisTangentError(axis_at(L, motion), ref) / h;
     }
-    const Eigen::Matrix2d Pe = Je * P_piece * Je.transpose();
-    SolutionAttitudeRow row;
-    row.attitude = AttitudeSampleFromRotation(t, R);
-    row.cov_ee_rad2 = Pe(0, 0);
-    row.cov_ea_rad2 = Pe(0, 1);
-    row.cov_aa_rad2 = Pe(1, 1);
-    row.sigma_axis_rad = std::sqrt(std::max(Pe(0, 0) + Pe(1, 1), 0.0));
-    sol.attitude.rows.push_back(row);
+    sol.attitude.rows.push_back(
+        joint_detail::AttitudeRowWithAxisCovariance(t, R, Je * P_piece * Je.transpose()));
   }
 
   // ---- Lunar residual statistics. ----
-  {
-    double s2 = 0.0, a2 = 0.0;
-    size_t na = 0;
-    for (const Readout& r : data.readouts) {
-      const ConingParams<double> cp = PieceConing(best.pieces[PieceAt(best.pieces, r.t_s)]);
-      const Eigen::Matrix3d R = RotationNedFromBody(cp, r.t_s - best.cal.clock[0]);
-      const LunarGeometryT<double> g = LunarSensorGeometry(
-          data.lunar_lambda_rad, best.cal.lunar_mu[0], Eigen::Vector3d(R.transpose() * r.moon_NED));
-      s2 += std::pow(std::asin(std::clamp(g.plane_residual, -1.0, 1.0)), 2);
-      if (std::isfinite(r.angle_rad)) {
-        a2 += std::pow(WrapPi(g.angle_rad - r.angle_rad), 2);
-        ++na;
-      }
-    }
-    sol.readouts_used = data.readouts.size();
-    sol.angles_used = na + (o.use_lunar_angles ? data.angles.size() : 0);
-    sol.readout_rms_deg = data.readouts.empty() ? NAN : RadToDeg(std::sqrt(s2 / data.readouts.size()));
-    sol.angle_rms_deg = na == 0 ? NAN : RadToDeg(std::sqrt(a2 / na));
-  }
+  joint_detail::LunarResidualStatistics(
+      data, [&](double t) { return RotationNedFromBody(PieceConing(best.pieces[PieceAt(best.pieces, t)]), t); },
+      best.cal, o.use_lunar_angles, &sol);
   sol.seconds_total = Seconds(t_start, Clock::now());
   return sol;
 }
