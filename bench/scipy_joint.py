@@ -48,14 +48,8 @@ from scipy.optimize import least_squares
 import yaml
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def default_spinaxis():
-    for d in ("build",):
-        p = os.path.join(REPO, d, "tools", "spinaxis")
-        if os.path.exists(p):
-            return p
-    return "spinaxis"
+sys.path.insert(0, os.path.join(REPO, "bench"))
+from accuracy import default_spinaxis  # noqa: E402
 
 
 def upper_median(v):

@@ -106,9 +106,7 @@ GyroFusionResult FuseGyroMagnetometer(const FlightBundle& bundle, const GyroPipe
   if (gs.size() < 10) throw InputError("gyro fusion: fewer than 10 usable gyro samples");
 
   // ---- Magnetometer: despike, low-pass, decimate (as the joint estimator). ----
-  std::shared_ptr<const Trajectory> trajectory =
-      bundle.trajectory ? std::make_shared<TabulatedTrajectory>(config.site, *bundle.trajectory)
-                        : MakeTrajectory(config);
+  std::shared_ptr<const Trajectory> trajectory = BundleTrajectory(bundle);
   const Environment env(config, trajectory);
   const EnvironmentTable table(env, std::max(t0 - 1.0, trajectory->StartTime()),
                                std::min(t1 + 1.0, trajectory->EndTime()), 0.05);

@@ -208,9 +208,7 @@ LegacySolution SolveLegacy(const FlightBundle& bundle, const LegacyOptions& o) {
     throw InputError("legacy method: the TxL search (section 3.5) needs photometer lunar angles "
                      "(lunar_angles.csv) and the bundle has none");
   }
-  std::shared_ptr<const Trajectory> trajectory =
-      bundle.trajectory ? std::make_shared<TabulatedTrajectory>(config.site, *bundle.trajectory)
-                        : MakeTrajectory(config);
+  std::shared_ptr<const Trajectory> trajectory = BundleTrajectory(bundle);
   const Environment env(config, trajectory);
 
   LegacySolution sol;

@@ -15,9 +15,7 @@ namespace spinaxis {
 void WriteSolutionAngles(const FlightBundle& bundle, const AttitudeSolution& attitude,
                          const std::string& path) {
   const FlightConfig& config = bundle.config;
-  std::shared_ptr<const Trajectory> trajectory =
-      bundle.trajectory ? std::make_shared<TabulatedTrajectory>(config.site, *bundle.trajectory)
-                        : MakeTrajectory(config);
+  std::shared_ptr<const Trajectory> trajectory = BundleTrajectory(bundle);
   const Environment env(config, trajectory);
   std::vector<std::string> header = {"t", "lunar_pitch_deg", "magnetic_pitch_deg",
                                      "lunar_sensor_angle_deg", "aoa_axis_deg"};

@@ -65,9 +65,7 @@ VehicleStudy RunVehicleStudy(const FlightBundle& bundle, const std::vector<Attit
   t0 = std::max(t0, attitude.front().t_s);
   t1 = std::min(t1, attitude.back().t_s);
 
-  std::shared_ptr<const Trajectory> trajectory =
-      bundle.trajectory ? std::make_shared<TabulatedTrajectory>(config.site, *bundle.trajectory)
-                        : MakeTrajectory(config);
+  std::shared_ptr<const Trajectory> trajectory = BundleTrajectory(bundle);
   const Environment env(config, trajectory);
   const EnvironmentTable table(env, std::max(t0 - 1.0, trajectory->StartTime()),
                                std::min(t1 + 1.0, trajectory->EndTime()), 0.05);
