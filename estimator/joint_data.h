@@ -2,6 +2,7 @@
 // (estimator/joint_estimator.cc builds it; estimator/joint_dynamic.cc reads it).
 #pragma once
 
+#include <chrono>
 #include <cmath>
 #include <functional>
 #include <string>
@@ -17,6 +18,27 @@
 #include "problems/magnetometer_residual.h"
 
 namespace spinaxis::joint_detail {
+
+using Clock = std::chrono::steady_clock;
+
+inline double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+// Appends the wall time since the previous mark to a stage list (JointSolution::stage_seconds).
+class StageClock {
+ public:
+  explicit StageClock(std::vector<std::pair<std::string, double>>* out) : out_(out), last_(Clock::now()) {}
+  void Mark(const std::string& stage) {
+    const Clock::time_point now = Clock::now();
+    out_->emplace_back(stage, Seconds(last_, now));
+    last_ = now;
+  }
+
+ private:
+  std::vector<std::pair<std::string, double>>* out_;
+  Clock::time_point last_;
+};
 
 // One low-passed, decimated magnetometer sample ready for the residual.
 struct FitSample {

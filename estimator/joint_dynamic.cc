@@ -19,13 +19,9 @@
 namespace spinaxis::joint_detail {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 constexpr double kAltRef_m = 50000.0;          // x = 0 of the torque model [m]
 constexpr double kScaleHeightPrior_m = 7200.0;  // a1 prior mean = log(10 km / this) (ASSUMED)
 
-double Seconds(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
 
 struct Node {
   std::array<double, kSpinNodeQSize> q{0.0, 0.0, 0.0, 1.0};
@@ -119,6 +115,12 @@ class Stage {
   void Build(const Scope& sc, ceres::Problem* p) {
     const size_t n = nodes_.size();
     std::vector<char> present(n, 0);
+    // One track cache per interval, shared by its magnetometer, lunar and defect costs.
+    std::vector<std::shared_ptr<SpinTrackCache>> caches(n);
+    auto cache = [&](size_t i) {
+      if (!caches[i]) caches[i] = std::make_shared<SpinTrackCache>(iv_[i].grid);
+      return caches[i];
+    };
     for (size_t i = sc.lo; i < sc.hi; ++i) {
       const Interval& v = iv_[i];
       MagnetometerChainConstants c = data_.constants;
@@ -130,13 +132,13 @@ class Stage {
         if (data_.mag[j].s.weight > 0.0) samples.push_back(data_.mag[j].s);
       Node& nd = nodes_[i];
       if (!samples.empty()) {
-        p->AddResidualBlock(new DynamicMagnetometerCost(v.grid, std::move(samples), c, cal_.motor), nullptr, nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(),
+        p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), nullptr, nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(),
                             cal_.induced.data());
         present[i] = 1;
       }
       std::vector<DynamicLunarItem> items = LunarItems(v);
       if (!items.empty()) {
-        p->AddResidualBlock(DynamicLunarResidual::Create(v.grid, std::move(items), data_.lunar_lambda_rad),
+        p->AddResidualBlock(new DynamicLunarCost(cache(i), std::move(items), data_.lunar_lambda_rad),
                             nullptr, nd.q.data(), nd.rate.data(), aero_.data(), cal_.clock.data(),
                             cal_.lunar_mu.data());
         present[i] = 1;
@@ -145,9 +147,8 @@ class Stage {
     for (size_t i = sc.join_lo; i < sc.join_hi && i + 1 < n; ++i) {
       const double dt = iv_[i].t1 - iv_[i].t0;
       p->AddResidualBlock(
-          SpinNodeDefectResidual::Create(iv_[i].grid, 1e-5,
-                                         o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt) * HScale(i),
-                                         o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt)),
+          new SpinNodeDefectCost(cache(i), 1e-5, o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt) * HScale(i),
+                                 o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt)),
           nullptr, nodes_[i].q.data(), nodes_[i].rate.data(), aero_.data(), nodes_[i + 1].q.data(),
           nodes_[i + 1].rate.data());
       present[i] = present[i + 1] = 1;
@@ -235,7 +236,7 @@ class Stage {
 
   // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
   // [lo, hi), through the residual functor.
-  Eigen::Vector3d MagRms(size_t lo, size_t hi) const {
+  Eigen::Vector3d MagRms(size_t lo, size_t hi, size_t stride = 1) const {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     size_t count = 0;
     for (size_t i = lo; i < hi; ++i) {
@@ -245,7 +246,7 @@ class Stage {
       c.bias_t_ref_s = cal_.bias_t_ref_s;
       c.motor_t_ref_s = cal_.motor_t_ref_s;
       std::vector<MagnetometerResidualSample> samples;
-      for (size_t j = v.mag_begin; j < v.mag_end; ++j)
+      for (size_t j = v.mag_begin; j < v.mag_end; j += stride)
         if (data_.mag[j].s.weight > 0.0) {
           samples.push_back(data_.mag[j].s);
           samples.back().weight = 1.0;
@@ -301,6 +302,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
                         const JointOptions& o, const SegmentBlocks& anchor, const CalibrationBlocks& cal,
                         JointSolution* sol) {
   const auto t_solve = Clock::now();
+  StageClock stage(&sol->stage_seconds);
   Stage st(data, config, trajectory, o);
   st.cal_ = cal;
   st.Layout(sol->t_begin_s, sol->t_end_s);
@@ -342,6 +344,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     return sc;
   };
   st.Solve(active(stride), o.max_iterations);
+  stage.Mark("dynamic_anchor");
   // ---- Outward growth. ----
   const size_t w = static_cast<size_t>(std::max(1, o.dynamic_grow_window));
   int steps = 0;
@@ -364,20 +367,26 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       sc.join_hi = ahi - 1;
       st.Solve(sc, 20);
     }
-    if (++steps % 10 == 0) st.Solve(active(stride), 20);
+    // All active nodes together every 20 steps (measured on seeds 1-4: every 10 gave the same
+    // errors to 1e-4 deg in twice the time).
+    if (++steps % 20 == 0) st.Solve(active(stride), 20);
   }
   // ---- Everything free, first on the growth's subset of the samples, then on all of them; the
   // noise from the anchor's intervals; once more. ----
+  stage.Mark("growth");
   Scope coarse = active(stride);
   coarse.cal_free = true;
   st.Solve(coarse, o.max_iterations);
+  stage.Mark("coarse_solve");
   for (int pass = 0; pass < 2; ++pass) {  // measured: 4 passes were no better than 2
     if (!(st.AdaptProcessNoise() > 1.05)) break;
     st.Solve(coarse, o.max_iterations);
   }
+  stage.Mark("process_noise");
   Scope all = active(1);
   all.cal_free = true;
   ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
+  stage.Mark("all_samples_solve");
   size_t an_lo = st.IntervalAt(anchor.t_begin_s), an_hi = st.IntervalAt(anchor.t_end_s - 1e-6) + 1;
   data.constants.sigma = st.MagRms(an_lo, an_hi).cwiseMax(Eigen::Vector3d::Constant(1e-4));
   data.piece_sigma.assign(n, data.constants.sigma);
@@ -387,6 +396,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     if (rms[i].allFinite() && rms[i].minCoeff() > 0.0) data.piece_sigma[i] = rms[i].cwiseMax(data.constants.sigma);
   }
   summary = st.Solve(all, o.max_iterations);
+  stage.Mark("final_solve");
   sol->seconds_solve += Seconds(t_solve, Clock::now());
   sol->converged = summary.termination_type == ceres::CONVERGENCE;
   sol->termination = summary.message;
@@ -441,6 +451,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
+  stage.Mark("covariance");
 
   // ---- Per interval: residual RMS, inflation, the osculating coning of its node. ----
   sol->pieces.clear();
@@ -531,9 +542,11 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     sol->attitude.rows.push_back(AttitudeRowWithAxisCovariance(t, R, J * P * J.transpose()));
   }
 
+  stage.Mark("attitude");
   // ---- Lunar residual statistics. ----
   LunarResidualStatistics(
       data, [&](double t) { return st.Track(st.IntervalAt(t)).RotationAt(t); }, st.cal_, o.use_lunar_angles, sol);
+  stage.Mark("lunar_statistics");
 }
 
 }  // namespace spinaxis::joint_detail

@@ -33,14 +33,11 @@ namespace {
 
 using joint_detail::FitData;
 using joint_detail::FitSample;
+using joint_detail::Clock;
 using joint_detail::Readout;
+using joint_detail::Seconds;
 
 constexpr int kBatch = 16;
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
-}
 
 double Median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -345,13 +342,14 @@ void JointOptions::Check() const {
 JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const auto t_start = Clock::now();
   o.Check();
+  JointSolution sol;
+  joint_detail::StageClock stage(&sol.stage_seconds);
   const FlightConfig& config = bundle.config;
   std::shared_ptr<const Trajectory> trajectory = BundleTrajectory(bundle);
   const Environment env(config, trajectory);
   const MagnetometerSamples& mag = bundle.magnetometer;
   if (mag.size() < 1000) throw InputError("joint estimator: fewer than 1000 magnetometer samples");
 
-  JointSolution sol;
   double t0 = o.t_begin_s >= 0.0 ? o.t_begin_s : config.segments.window.start_s;
   double t1 = o.t_end_s >= 0.0 ? o.t_end_s : config.segments.window.end_s;
   t0 = std::max({t0, mag.t_s.front(), trajectory->StartTime()});
@@ -531,6 +529,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
 
   // ---- Initialisation of the anchor and its hypotheses (coarse solves rank them). ----
   const SegmentBlocks anchor_piece = pieces[anchor];  // a copy: the layout may change
+  stage.Mark("preprocess");
   const auto t_solve = Clock::now();
   auto scope_of = [&](size_t n_pieces, size_t an, int stride) {
     ProblemScope sc;
@@ -570,7 +569,11 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       data.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
       ceres::Problem coarse;
       BuildProblem(data, as, o, config, scope_of(lay.size(), an, 8), &c.b, &coarse);
-      const ceres::Solver::Summary s = joint_detail::RunJointSolver(&coarse, o.max_iterations, false);
+      // At most 15 iterations: the right branch converges in ~6; a wrong one ran to the cap of 60
+      // (2 s on the whole window) without ever approaching the right one's cost (measured: 4.5e3
+      // against 3.3e5 and 4.1e6 on seed 1).
+      const ceres::Solver::Summary s =
+          joint_detail::RunJointSolver(&coarse, std::min(o.max_iterations, 15), false);
       if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
       candidates.push_back(std::move(c));
     }
@@ -582,8 +585,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       if (!std::isfinite(candidates[h].coarse_cost)) continue;
       Blocks b = candidates[h].b;
       ceres::Problem full;
-      // The dynamic stage solves all samples again: its anchor is solved on every 4th.
-      BuildProblem(data, as, o, config, scope_of(lay.size(), an, dynamics ? 4 : 1), &b, &full);
+      // The dynamic stage solves all samples again: its anchor is solved on every 8th.
+      BuildProblem(data, as, o, config, scope_of(lay.size(), an, dynamics ? 8 : 1), &b, &full);
       const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
       if (s.IsSolutionUsable() && s.final_cost < best_cost) {
         best_cost = s.final_cost;
@@ -619,7 +622,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       grown.pieces[anchor] = Continued(sub.pieces[an2], ta, tb);
       grown.cal = sub.cal;
       ceres::Problem p;
-      BuildProblem(data, assign, o, config, anchor_scope(dynamics ? 4 : 1), &grown, &p);
+      BuildProblem(data, assign, o, config, anchor_scope(dynamics ? 8 : 1), &grown, &p);
       const ceres::Solver::Summary s = joint_detail::RunJointSolver(&p, o.max_iterations, false);
       if (s.IsSolutionUsable()) {
         best = grown;
@@ -632,6 +635,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     }
   }
   if (!std::isfinite(best_cost)) throw ComputationError("joint estimator: no usable solve");
+  stage.Mark("anchor");
 
   // ---- The anchor's ends: where its torque-free model misfits (a torque reaching into the
   // anchor segment, e.g. the last of the atmosphere on ascent), the anchor shrinks and its ends
@@ -669,7 +673,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     sparse = true;
     assign = AssignData(data, pieces);
     ceres::Problem p;
-    BuildProblem(data, assign, o, config, anchor_scope(dynamics ? 4 : 1), &best, &p);
+    BuildProblem(data, assign, o, config, anchor_scope(dynamics ? 8 : 1), &best, &p);
     joint_detail::RunJointSolver(&p, o.max_iterations, false);
   }
 
@@ -714,6 +718,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
                                .cwiseMax(Eigen::Vector3d::Constant(1e-4));
     estimate_lunar_noise(true);  // the anchor's motion stands in where the pieces are not solved
     sol.seconds_solve = Seconds(t_solve, Clock::now());
+    stage.Mark("lunar_noise");
     joint_detail::SolveDynamicWindow(data, config, *trajectory, o, best.pieces[anchor], best.cal, &sol);
     sol.seconds_total = Seconds(t_start, Clock::now());
     return sol;
@@ -815,6 +820,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   sol.magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Covariance from J^T J in the tangent space (rank-aware). ----
+  stage.Mark("pieces_solve");
   const auto t_cov = Clock::now();
   std::vector<double*> free_blocks;
   for (SegmentBlocks& p : best.pieces) {
@@ -852,6 +858,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     joint_detail::AppendCalibrationParameters(best.cal, cov, np7, &sol.parameters);
   }
   sol.seconds_covariance = Seconds(t_cov, Clock::now());
+  stage.Mark("covariance");
 
   // ---- Attitude series with the axis covariance of its piece. ----
   std::vector<double> piece_inflation(best.pieces.size(), 1.0);
@@ -994,10 +1001,13 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                   .Set("note", "a constant lunar clock offset and the lunar sensor azimuth move "
                                "roll alike at constant spin rate: their sum is estimated, priors "
                                "split them"));
+  JsonValue stages = JsonValue::MakeObject();
+  for (const auto& [name, seconds] : sol.stage_seconds) stages.Set(name, seconds);
   summary.Set("timing_s", JsonValue::MakeObject()
                               .Set("total", sol.seconds_total)
                               .Set("solve", sol.seconds_solve)
-                              .Set("covariance", sol.seconds_covariance));
+                              .Set("covariance", sol.seconds_covariance)
+                              .Set("stages", stages));
   summary.Set("options", JsonValue::MakeObject()
                              .Set("decimation", o.decimation)
                              .Set("lowpass_cutoff_hz", o.lowpass_cutoff_hz)

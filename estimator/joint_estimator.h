@@ -156,6 +156,9 @@ struct JointSolution {
   std::array<double, 3> aero{};
   double t_begin_s = 0.0, t_end_s = 0.0;
   double seconds_total = 0.0, seconds_solve = 0.0, seconds_covariance = 0.0;
+  /// Wall time of each stage in order [s] (summary.json timing_s.stages), e.g. "preprocess",
+  /// "anchor", "growth", "final_solve".
+  std::vector<std::pair<std::string, double>> stage_seconds;
 };
 
 /// Run the joint estimator on a bundle. Throws InputError (bad options, nothing to fit in the

@@ -10,8 +10,10 @@
 //                 line's motor[7] is a constant of the magnetometer residual (not estimated here)
 // Interval i = [t_i, t_{i+1}) is integrated from node i on its own SpinGrid (shared, constant).
 //
-// Residuals, one functor per interval for each kind (the integration is done once per evaluation
-// of a functor, so every sample of the interval shares it):
+// Residuals, one functor per interval for each kind (every sample of the interval shares one
+// integration). The autodiff functors below are the reference; the costs the estimator uses
+// (DynamicMagnetometerCost, DynamicLunarCost, SpinNodeDefectCost) share one SpinTrackCache per
+// interval, so the interval is integrated once per evaluation point, not once per functor:
 //   DynamicMagnetometerResidual  3 rows per sample: w_i e_ij / sigma_j, e from
 //                                MagnetometerChain (problems/magnetometer_residual.h) with the body
 //                                field R(t_i)^T f_NED_i
@@ -29,6 +31,7 @@
 #include <array>
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -43,6 +46,72 @@
 #include "problems/magnetometer_residual.h"
 
 namespace spinaxis {
+
+/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-7), aero (8-10).
+using SpinNodeJet = ceres::Jet<double, 11>;
+
+/// The motion of one interval integrated at the last parameter values asked for, in doubles and
+/// in SpinNodeJet, shared by the interval's costs: the solver evaluates every block at one point,
+/// so the magnetometer, lunar and defect costs of an interval integrate once there instead of
+/// three times. Thread-safe (a mutex; a track handed out stays valid while another is built).
+class SpinTrackCache {
+ public:
+  /// Throws InputError without a grid.
+  explicit SpinTrackCache(std::shared_ptr<const SpinGrid> grid) : grid_(std::move(grid)) {
+    if (!grid_) throw InputError("spin track cache: no grid");
+  }
+  SpinTrackCache(const SpinTrackCache&) = delete;
+  SpinTrackCache& operator=(const SpinTrackCache&) = delete;
+
+  const std::shared_ptr<const SpinGrid>& grid() const { return grid_; }
+
+  /// The track from node (q [4], rate [4]) under aero [3], in doubles.
+  std::shared_ptr<const SpinTrack<double>> Track(const double* q, const double* rate, const double* aero) const {
+    const std::array<double, 11> key = Key(q, rate, aero);
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!track_ || key != track_key_) {
+      track_ = std::make_shared<const SpinTrack<double>>(*grid_, SpinStateFromNode(q, rate), rate[3], aero);
+      track_key_ = key;
+    }
+    return track_;
+  }
+
+  /// The same track in SpinNodeJet (derivatives w.r.t. q, rate and aero).
+  std::shared_ptr<const SpinTrack<SpinNodeJet>> JetTrack(const double* q, const double* rate,
+                                                         const double* aero) const {
+    const std::array<double, 11> key = Key(q, rate, aero);
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!jet_track_ || key != jet_key_) {
+      SpinNodeJet qj[4], rj[4], aj[3];
+      for (int k = 0; k < 4; ++k) qj[k] = SpinNodeJet(q[k], k);
+      for (int k = 0; k < 4; ++k) rj[k] = SpinNodeJet(rate[k], 4 + k);
+      for (int k = 0; k < 3; ++k) aj[k] = SpinNodeJet(aero[k], 8 + k);
+      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, SpinStateFromNode(qj, rj), rj[3], aj);
+      jet_key_ = key;
+    }
+    return jet_track_;
+  }
+
+ private:
+  static std::array<double, 11> Key(const double* q, const double* rate, const double* aero) {
+    return {q[0], q[1], q[2], q[3], rate[0], rate[1], rate[2], rate[3], aero[0], aero[1], aero[2]};
+  }
+
+  std::shared_ptr<const SpinGrid> grid_;
+  mutable std::mutex mutex_;
+  mutable std::shared_ptr<const SpinTrack<double>> track_;
+  mutable std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track_;
+  mutable std::array<double, 11> track_key_{}, jet_key_{};
+};
+
+/// A SpinNodeJet carried into a wider Jet (its 11 slots first, the rest zero).
+template <int N>
+ceres::Jet<double, N> LiftSpinNodeJet(const SpinNodeJet& x) {
+  static_assert(N >= 11);
+  ceres::Jet<double, N> y(x.a);
+  y.v.template head<11>() = x.v;
+  return y;
+}
 
 /// Magnetometer samples of one interval against the integrated motion of its node.
 class DynamicMagnetometerResidual {
@@ -74,8 +143,14 @@ class DynamicMagnetometerResidual {
   template <typename T>
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* bias, const T* induced,
                   T* residual) const {
-    using Vec3 = Eigen::Matrix<T, 3, 1>;
     const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero);
+    return Residuals(track, bias, induced, residual);
+  }
+
+  /// The residuals on a given track of this interval.
+  template <typename T>
+  bool Residuals(const SpinTrack<T>& track, const T* bias, const T* induced, T* residual) const {
+    using Vec3 = Eigen::Matrix<T, 3, 1>;
     std::array<T, kMotorSize> motor;
     for (int k = 0; k < kMotorSize; ++k) motor[static_cast<size_t>(k)] = T(motor_[static_cast<size_t>(k)]);
     const MagnetometerChain<T> chain(constants_, bias, induced, motor.data());
@@ -124,8 +199,13 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   /// As DynamicMagnetometerResidual; throws InputError when a dither amplitude is set.
   DynamicMagnetometerCost(std::shared_ptr<const SpinGrid> grid, std::vector<MagnetometerResidualSample> samples,
                           const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor)
-      : model_(grid, std::move(samples), constants, motor), grid_(std::move(grid)), constants_(constants),
-        motor_(motor) {
+      : DynamicMagnetometerCost(std::make_shared<SpinTrackCache>(std::move(grid)), std::move(samples), constants,
+                                motor) {}
+  /// The interval's motion from a cache shared with its other costs.
+  DynamicMagnetometerCost(std::shared_ptr<const SpinTrackCache> cache, std::vector<MagnetometerResidualSample> samples,
+                          const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor)
+      : model_(cache ? cache->grid() : nullptr, std::move(samples), constants, motor), cache_(std::move(cache)),
+        constants_(constants), motor_(motor) {
     if (constants.dither_amplitude_mG.maxCoeff() > 0.0)
       throw InputError("dynamic magnetometer cost: tabulate the dithered curve (VendorCurve::Dithered)");
     set_num_residuals(model_.NumResiduals());
@@ -133,13 +213,10 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   }
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
-    if (jacobians == nullptr) return model_(p[0], p[1], p[2], p[3], p[4], residuals);
-    using J = ceres::Jet<double, 11>;
-    J q[4], rate[4], aero[3];
-    for (int k = 0; k < 4; ++k) q[k] = J(p[0][k], k);
-    for (int k = 0; k < 4; ++k) rate[k] = J(p[1][k], 4 + k);
-    for (int k = 0; k < 3; ++k) aero[k] = J(p[2][k], 8 + k);
-    const SpinTrack<J> track(*grid_, SpinStateFromNode(q, rate), rate[3], aero);
+    if (jacobians == nullptr) return model_.Residuals(*cache_->Track(p[0], p[1], p[2]), p[3], p[4], residuals);
+    using J = SpinNodeJet;
+    const std::shared_ptr<const SpinTrack<J>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
+    const SpinTrack<J>& track = *jet_track;
     const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
     const Eigen::Matrix3d& G = chain.gain_axes();
     const int n = num_residuals();
@@ -189,7 +266,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
 
  private:
   DynamicMagnetometerResidual model_;
-  std::shared_ptr<const SpinGrid> grid_;
+  std::shared_ptr<const SpinTrackCache> cache_;
   MagnetometerChainConstants constants_;
   std::array<double, kMotorSize> motor_;
 };
@@ -227,21 +304,23 @@ class DynamicLunarResidual {
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* clock, const T* lunar_mu,
                   T* residual) const {
     const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero);
-    for (size_t i = 0; i < items_.size(); ++i) {
-      const DynamicLunarItem& it = items_[i];
-      const Eigen::Matrix<T, 3, 3> R = track.RotationAt(T(it.t_stamp_s) - clock[0]);
-      const Eigen::Matrix<T, 3, 1> moon_B = R.transpose() * it.moon_NED.template cast<T>();
-      const LunarGeometryT<T> g = LunarSensorGeometry(T(lambda_rad_), lunar_mu[0], moon_B);
-      if (it.is_angle) {
-        const T diff = g.angle_rad - T(it.angle_measured_rad);
-        const double d = vendor_curve_detail::ScalarPart(diff);
-        residual[i] = (diff - T(2.0 * kPi * std::floor((d + kPi) / (2.0 * kPi)))) / it.sigma;
-      } else {
-        residual[i] = g.plane_residual / it.sigma;
-      }
-    }
+    for (size_t i = 0; i < items_.size(); ++i)
+      residual[i] = ItemResidual(items_[i], track.RotationAt(T(items_[i].t_stamp_s) - clock[0]), lunar_mu[0]);
     return true;
   }
+
+  /// One item's residual for R_NED_B at its time on the magnetometer clock and the sensor azimuth.
+  template <typename T>
+  T ItemResidual(const DynamicLunarItem& it, const Eigen::Matrix<T, 3, 3>& R_NED_B, const T& lunar_mu) const {
+    const Eigen::Matrix<T, 3, 1> moon_B = R_NED_B.transpose() * it.moon_NED.template cast<T>();
+    const LunarGeometryT<T> g = LunarSensorGeometry(T(lambda_rad_), lunar_mu, moon_B);
+    if (!it.is_angle) return g.plane_residual / it.sigma;
+    const T diff = g.angle_rad - T(it.angle_measured_rad);
+    const double d = vendor_curve_detail::ScalarPart(diff);
+    return (diff - T(2.0 * kPi * std::floor((d + kPi) / (2.0 * kPi)))) / it.sigma;
+  }
+
+  const std::vector<DynamicLunarItem>& items() const { return items_; }
 
   static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid, std::vector<DynamicLunarItem> items,
                                      double lambda_rad) {
@@ -274,17 +353,22 @@ class SpinNodeDefectResidual {
                   T* residual) const {
     const SpinTrack<T> track(*grid_, SpinStateFromNode(q_i, rate_i), rate_i[3], aero);
     const T t_end(grid_->EndTime());
-    const Eigen::Matrix<T, 3, 3> R_int = track.RotationAt(t_end);
+    Rows(track.RotationAt(t_end), track.StateAt(t_end).h, rate_i[3], q_j, rate_j, residual);
+    return true;
+  }
+
+  /// The 7 rows from the integrated end (R_NED_B, h [rad/s]), node i's spin rate and node i+1.
+  template <typename T>
+  void Rows(const Eigen::Matrix<T, 3, 3>& R_int, const Eigen::Matrix<T, 3, 1>& h_int, const T& n_i, const T* q_j,
+            const T* rate_j, T* residual) const {
     const Eigen::Matrix<T, 3, 3> R_j =
         Eigen::Quaternion<T>(q_j[3], q_j[0], q_j[1], q_j[2]).normalized().toRotationMatrix();
     const Eigen::Matrix<T, 3, 3> D = R_j.transpose() * R_int;
     residual[0] = 0.5 * (D(2, 1) - D(1, 2)) / sa_;
     residual[1] = 0.5 * (D(0, 2) - D(2, 0)) / sa_;
     residual[2] = 0.5 * (D(1, 0) - D(0, 1)) / sa_;
-    const SpinState<T> s = track.StateAt(t_end);
-    for (int k = 0; k < 3; ++k) residual[3 + k] = (s.h(k) - rate_j[k]) / sh_;
-    residual[6] = (rate_i[3] - rate_j[3]) / sn_;
-    return true;
+    for (int k = 0; k < 3; ++k) residual[3 + k] = (h_int(k) - rate_j[k]) / sh_;
+    residual[6] = (n_i - rate_j[3]) / sn_;
   }
 
   static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid, double sigma_attitude_rad,
@@ -297,6 +381,106 @@ class SpinNodeDefectResidual {
  private:
   std::shared_ptr<const SpinGrid> grid_;
   double sa_, sh_, sn_;
+};
+
+/// DynamicLunarResidual on the interval's shared SpinTrackCache. The Jacobian: node and torque
+/// model through the cached SpinNodeJet track; the clock through dR/dt (central difference of
+/// the double track, +-1e-5 s: ~1e-8 relative); the azimuth by a Jet of its own.
+class DynamicLunarCost final : public ceres::CostFunction {
+ public:
+  /// Throws InputError as DynamicLunarResidual, or without a cache.
+  DynamicLunarCost(std::shared_ptr<const SpinTrackCache> cache, std::vector<DynamicLunarItem> items, double lambda_rad)
+      : model_(cache ? cache->grid() : nullptr, std::move(items), lambda_rad), cache_(std::move(cache)) {
+    set_num_residuals(model_.NumResiduals());
+    *mutable_parameter_block_sizes() = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, 1, 1};
+  }
+
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const std::vector<DynamicLunarItem>& items = model_.items();
+    const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
+    if (jacobians == nullptr) {
+      for (size_t i = 0; i < items.size(); ++i)
+        residuals[i] = model_.ItemResidual(items[i], track->RotationAt(items[i].t_stamp_s - p[3][0]), p[4][0]);
+      return true;
+    }
+    using J = ceres::Jet<double, 13>;  // SpinNodeJet's 11, clock (11), azimuth (12)
+    const std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
+    constexpr double kDt = 1e-5;
+    const J mu(p[4][0], 12);
+    for (size_t i = 0; i < items.size(); ++i) {
+      const double t = items[i].t_stamp_s - p[3][0];
+      const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = jet_track->RotationAt(SpinNodeJet(t));
+      const Eigen::Matrix3d dR_dt = (track->RotationAt(t + kDt) - track->RotationAt(t - kDt)) / (2.0 * kDt);
+      Eigen::Matrix<J, 3, 3> R;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+          R(a, b) = LiftSpinNodeJet<13>(R11(a, b));
+          R(a, b).v(11) = -dR_dt(a, b);  // t = t_stamp - clock
+        }
+      const J r = model_.ItemResidual(items[i], R, mu);
+      residuals[i] = r.a;
+      const int row = static_cast<int>(i);
+      if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = r.v(c);
+      if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = r.v(4 + c);
+      if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = r.v(8 + c);
+      if (jacobians[3]) jacobians[3][row] = r.v(11);
+      if (jacobians[4]) jacobians[4][row] = r.v(12);
+    }
+    return true;
+  }
+
+ private:
+  DynamicLunarResidual model_;
+  std::shared_ptr<const SpinTrackCache> cache_;
+};
+
+/// SpinNodeDefectResidual on interval i's shared SpinTrackCache: the integration's derivatives
+/// come from the cached SpinNodeJet track (19-slot Jets only for the 7 rows).
+class SpinNodeDefectCost final : public ceres::SizedCostFunction<7, kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize,
+                                                                 kSpinNodeQSize, kSpinNodeRateSize> {
+ public:
+  /// Throws InputError as SpinNodeDefectResidual, or without a cache.
+  SpinNodeDefectCost(std::shared_ptr<const SpinTrackCache> cache, double sigma_attitude_rad, double sigma_h_rad_s,
+                     double sigma_n_rad_s)
+      : model_(cache ? cache->grid() : nullptr, sigma_attitude_rad, sigma_h_rad_s, sigma_n_rad_s),
+        cache_(std::move(cache)) {}
+
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const double t_end = cache_->grid()->EndTime();
+    if (jacobians == nullptr) {
+      const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
+      model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][3], p[3], p[4], residuals);
+      return true;
+    }
+    using J = ceres::Jet<double, 19>;  // SpinNodeJet's 11, q_j (11-14), rate_j (15-18)
+    const std::shared_ptr<const SpinTrack<SpinNodeJet>> track = cache_->JetTrack(p[0], p[1], p[2]);
+    const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = track->RotationAt(SpinNodeJet(t_end));
+    const Eigen::Matrix<SpinNodeJet, 3, 1> h11 = track->StateAt(SpinNodeJet(t_end)).h;
+    Eigen::Matrix<J, 3, 3> R;
+    Eigen::Matrix<J, 3, 1> h;
+    for (int a = 0; a < 3; ++a) {
+      h(a) = LiftSpinNodeJet<19>(h11(a));
+      for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<19>(R11(a, b));
+    }
+    J q_j[4], rate_j[4];
+    for (int k = 0; k < 4; ++k) q_j[k] = J(p[3][k], 11 + k);
+    for (int k = 0; k < 4; ++k) rate_j[k] = J(p[4][k], 15 + k);
+    J r[7];
+    model_.Rows(R, h, J(p[1][3], 7), q_j, rate_j, r);
+    for (int row = 0; row < 7; ++row) {
+      residuals[row] = r[row].a;
+      if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = r[row].v(c);
+      if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = r[row].v(4 + c);
+      if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = r[row].v(8 + c);
+      if (jacobians[3]) for (int c = 0; c < 4; ++c) jacobians[3][row * 4 + c] = r[row].v(11 + c);
+      if (jacobians[4]) for (int c = 0; c < 4; ++c) jacobians[4][row * 4 + c] = r[row].v(15 + c);
+    }
+    return true;
+  }
+
+ private:
+  SpinNodeDefectResidual model_;
+  std::shared_ptr<const SpinTrackCache> cache_;
 };
 
 }  // namespace spinaxis

@@ -1,6 +1,7 @@
 // \brief Tests of the dynamic model's residuals (problems/dynamic_residuals.h): zero at a truth made
 // with the models, the analytic-chain cost equal to autodiff (values and Jacobians), the node
-// defect zero for a node integrated from its neighbour, bad input rejected.
+// defect zero for a node integrated from its neighbour, the costs on a shared track cache equal
+// to the autodiff functors at points visited in any order (no stale track), bad input rejected.
 #include "problems/dynamic_residuals.h"
 
 #include <cmath>
@@ -192,6 +193,87 @@ TEST(DynamicLunar, ReadoutAndAngleZeroAtTheTruth) {
   ASSERT_TRUE(fr->Evaluate(p, &rr, nullptr));
   EXPECT_NEAR(rr, 0.0, 1e-6);
   EXPECT_THROW(DynamicLunarResidual(su.grid, {{60.5, moon_NED, false, 0.0, 0.0}}, lambda), InputError);
+}
+
+// Worst |difference| of residuals and Jacobians of two cost functions at p, and the Jacobians' scale.
+struct Difference {
+  double residual = 0.0, jacobian = 0.0, scale = 0.0;
+};
+Difference Compare(const ceres::CostFunction& a, const ceres::CostFunction& b, const double* const* p) {
+  const int n = a.num_residuals();
+  EXPECT_EQ(n, b.num_residuals());
+  const std::vector<int32_t>& sizes = a.parameter_block_sizes();
+  std::vector<std::vector<double>> ja(sizes.size()), jb(sizes.size());
+  std::vector<double*> pa, pb;
+  for (size_t k = 0; k < sizes.size(); ++k) {
+    ja[k].assign(static_cast<size_t>(n * sizes[k]), 0.0);
+    jb[k].assign(static_cast<size_t>(n * sizes[k]), 0.0);
+    pa.push_back(ja[k].data());
+    pb.push_back(jb[k].data());
+  }
+  std::vector<double> ra(static_cast<size_t>(n)), rb(static_cast<size_t>(n)), r0(static_cast<size_t>(n));
+  EXPECT_TRUE(a.Evaluate(p, r0.data(), nullptr));
+  EXPECT_TRUE(a.Evaluate(p, ra.data(), pa.data()));
+  EXPECT_TRUE(b.Evaluate(p, rb.data(), pb.data()));
+  Difference d;
+  for (int i = 0; i < n; ++i)
+    d.residual = std::max({d.residual, std::abs(ra[i] - rb[i]), std::abs(r0[i] - rb[i])});
+  for (size_t k = 0; k < sizes.size(); ++k)
+    for (size_t j = 0; j < ja[k].size(); ++j) {
+      d.jacobian = std::max(d.jacobian, std::abs(ja[k][j] - jb[k][j]));
+      d.scale = std::max(d.scale, std::abs(jb[k][j]));
+    }
+  return d;
+}
+
+TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
+  Fixture su;
+  auto cache = std::make_shared<SpinTrackCache>(su.grid);
+  const double lambda = DegToRad(60.0);
+  const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
+  std::vector<DynamicLunarItem> items;
+  for (int i = 0; i < 8; ++i) items.push_back({60.1 + 0.2 * i, moon_NED, i % 2 == 0, 0.3 * i - 1.0, 0.01 + 0.001 * i});
+  std::unique_ptr<ceres::CostFunction> mag(new DynamicMagnetometerCost(cache, su.samples, su.constants, su.cal.motor));
+  std::unique_ptr<ceres::CostFunction> mag_ref(
+      DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
+  std::unique_ptr<ceres::CostFunction> lunar(new DynamicLunarCost(cache, items, lambda));
+  std::unique_ptr<ceres::CostFunction> lunar_ref(DynamicLunarResidual::Create(su.grid, items, lambda));
+  std::unique_ptr<ceres::CostFunction> defect(new SpinNodeDefectCost(cache, 1e-5, 1e-4, 1e-5));
+  std::unique_ptr<ceres::CostFunction> defect_ref(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5));
+  // Two points A, B; the next node near the integrated end of A.
+  const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
+                                su.aero.data());
+  std::array<double, 4> q1{}, rate1{};
+  NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
+  q1[0] += 1e-4;
+  rate1[2] -= 2e-4;
+  std::array<double, 4> qb = su.q, rb = su.rate;
+  std::array<double, 3> ab = su.aero;
+  qb[1] += 0.01;
+  rb[0] += 0.005;
+  rb[3] += 0.04;
+  ab[0] += 0.2;
+  const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};
+  const double* A[5] = {su.q.data(), su.rate.data(), su.aero.data(), nullptr, nullptr};
+  const double* B[5] = {qb.data(), rb.data(), ab.data(), nullptr, nullptr};
+  for (const double* const* point : {A, B, A, B}) {
+    const double* pm[5] = {point[0], point[1], point[2], su.cal.bias.data(), su.cal.induced.data()};
+    const double* pl[5] = {point[0], point[1], point[2], clock, mu};
+    const double* pd[5] = {point[0], point[1], point[2], q1.data(), rate1.data()};
+    // Each cost after another has filled the cache at this point, or at the other one.
+    const Difference dl = Compare(*lunar, *lunar_ref, pl);
+    const Difference dm = Compare(*mag, *mag_ref, pm);
+    const Difference dd = Compare(*defect, *defect_ref, pd);
+    EXPECT_LT(dm.residual, 1e-9);
+    EXPECT_LT(dm.jacobian, 1e-8 * dm.scale);
+    EXPECT_LT(dl.residual, 1e-9);
+    EXPECT_GT(dl.scale, 1.0);
+    EXPECT_LT(dl.jacobian, 1e-6 * dl.scale);  // the clock column by central differences
+    EXPECT_LT(dd.residual, 1e-7);
+    EXPECT_GT(dd.scale, 1.0);
+    EXPECT_LT(dd.jacobian, 1e-9 * dd.scale);
+  }
+  EXPECT_THROW(SpinTrackCache(nullptr), InputError);
 }
 
 }  // namespace
