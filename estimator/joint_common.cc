@@ -3,8 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
+#include <random>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
 
 #include "estimator/joint_data.h"
 #include "models/frames.h"
@@ -123,6 +129,283 @@ void AddCalibrationPriors(const JointOptions& o, const FlightConfig& config, Cal
         nullptr, cal->lunar_mu.data());
 }
 
+namespace {
+
+// ---- Helpers of TangentCovariance: the scaled J^T J's inverse and extreme eigenpairs without a
+// full eigendecomposition (see TangentCovariance). ----
+
+// Relative eigenvalue threshold below which a direction counts as unobservable.
+constexpr double kRankThreshold = 1e-12;
+
+// The weakest direction as "eigenvalue <lambda>: <name> (<c1>), <name> (<c2>)": its two largest
+// components, the eigenvector's sign chosen so that the largest is positive (an eigenvector's sign
+// is arbitrary; this keeps the text the same whichever path computed it).
+std::string WeakDirectionText(double lambda, const Eigen::VectorXd& vector,
+                              const std::vector<std::string>& names) {
+  auto name = [&](int i) { return i < static_cast<int>(names.size()) ? names[i] : "column " + std::to_string(i); };
+  int i1 = 0, i2 = 0;
+  vector.cwiseAbs().maxCoeff(&i1);
+  const Eigen::VectorXd v = vector(i1) < 0.0 ? Eigen::VectorXd(-vector) : vector;
+  Eigen::VectorXd w = v.cwiseAbs();
+  w(i1) = 0.0;
+  if (v.size() > 1) w.maxCoeff(&i2);
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "eigenvalue %.3g: %s (%.2f), %s (%.2f)", lambda, name(i1).c_str(), v(i1),
+                name(i2).c_str(), v(i2));
+  return buf;
+}
+
+// Deterministic start vectors (n x m, entries in [-0.5, 0.5)): std::mt19937's sequence is fixed
+// by the standard, so every run and platform starts from the same vectors.
+Eigen::MatrixXd StartVectors(int n, int m) {
+  std::mt19937 gen(20240611u);
+  Eigen::MatrixXd X(n, m);
+  for (int j = 0; j < m; ++j)
+    for (int i = 0; i < n; ++i) X(i, j) = static_cast<double>(gen()) / 4294967296.0 - 0.5;
+  return X;
+}
+
+// Orthonormal basis (n x m) of X's columns (Householder QR).
+Eigen::MatrixXd Orthonormalize(const Eigen::MatrixXd& X) {
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(X);
+  return qr.householderQ() * Eigen::MatrixXd::Identity(X.rows(), X.cols());
+}
+
+// S and S^-1 as operators on n x m blocks of vectors (S symmetric positive definite).
+struct ScaledOperators {
+  std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)> times;  // S X
+  std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)> solve;  // S^-1 X
+};
+
+// Largest eigenvalue of S by Lanczos with full reorthogonalisation, from a fixed start vector;
+// stops when the Ritz residual is below 1e-10 of the value, when the value changes by less than
+// 1e-14 relative, or after 100 steps (or n).
+double LargestEigenvalue(const ScaledOperators& op, int n) {
+  const int max_steps = std::min(n, 100);
+  Eigen::MatrixXd Q(n, max_steps);
+  Eigen::VectorXd alpha(max_steps), beta(max_steps);
+  Q.col(0) = StartVectors(n, 1).col(0).normalized();
+  double theta = 0.0;
+  for (int j = 0; j < max_steps; ++j) {
+    Eigen::VectorXd w = op.times(Q.col(j));
+    alpha(j) = Q.col(j).dot(w);
+    for (int pass = 0; pass < 2; ++pass) w -= Q.leftCols(j + 1) * (Q.leftCols(j + 1).transpose() * w);
+    beta(j) = w.norm();
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> t;
+    t.computeFromTridiagonal(alpha.head(j + 1), beta.head(j), Eigen::ComputeEigenvectors);
+    const double theta_new = t.eigenvalues()(j);
+    const double residual = beta(j) * std::abs(t.eigenvectors()(j, j));
+    const bool settled = j > 0 && std::abs(theta_new - theta) <= 1e-14 * std::abs(theta_new);
+    theta = theta_new;
+    if (residual <= 1e-10 * std::abs(theta) || settled || beta(j) <= 1e-300 || j + 1 == max_steps) break;
+    Q.col(j + 1) = w / beta(j);
+  }
+  return theta;
+}
+
+// The `count` smallest eigenpairs of S (ascending) by block inverse (subspace) iteration with a
+// Rayleigh-Ritz step on S each iteration, block size min(6, n), until the `count` smallest Ritz
+// values change by less than 1e-10 relative or 1e-14 lambda_max (the rounding level of a Ritz
+// value from S, which a value near the rank threshold never gets below), at most 100 iterations.
+void SmallestEigenpairs(const ScaledOperators& op, int n, int count, double lambda_max, Eigen::VectorXd* lambda,
+                        Eigen::MatrixXd* vectors) {
+  const int p = std::min(6, n);
+  Eigen::MatrixXd Q = Orthonormalize(StartVectors(n, p));
+  Eigen::VectorXd previous = Eigen::VectorXd::Constant(p, NAN);
+  for (int it = 0; it < 100; ++it) {
+    Q = Orthonormalize(op.solve(Q));
+    Eigen::MatrixXd H = Q.transpose() * op.times(Q);
+    H = 0.5 * (H + H.transpose()).eval();
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> rr(H);
+    Q = Q * rr.eigenvectors();  // Ritz vectors, Ritz values ascending
+    *lambda = rr.eigenvalues().head(count);
+    *vectors = Q.leftCols(count);
+    bool converged = true;
+    for (int i = 0; i < count; ++i)
+      converged = converged && std::abs(rr.eigenvalues()(i) - previous(i)) <=
+                                   std::max(1e-10 * std::abs(rr.eigenvalues()(i)), 1e-14 * lambda_max);
+    if (converged) return;
+    previous = rr.eigenvalues();
+  }
+}
+
+// True when L (sparse Cholesky factor) is stored as TakahashiInverse reads it: compressed
+// columns, the positive diagonal first in each.
+bool TakahashiLayout(const Eigen::SparseMatrix<double>& L) {
+  if (!L.isCompressed()) return false;
+  const int* outer = L.outerIndexPtr();
+  for (int i = 0; i < L.cols(); ++i)
+    if (outer[i] == outer[i + 1] || L.innerIndexPtr()[outer[i]] != i || !(L.valuePtr()[outer[i]] > 0.0))
+      return false;
+  return true;
+}
+
+// Z = (L L^T)^-1 in full, overwriting the n x n *Z, by the Takahashi recurrence
+//   Z(i,j) = (delta_ij / L(i,i) - sum_{k > i} L(k,i) Z(k,j)) / L(i,i),  i <= j,
+// columns j from the last, each first completed below the diagonal from the columns already
+// found (symmetry). Cost about sum_i (n - i) nnz(L col i). L as TakahashiLayout accepts.
+void TakahashiInverse(const Eigen::SparseMatrix<double>& L, Eigen::MatrixXd* Z) {
+  const int n = static_cast<int>(L.cols());
+  const int* outer = L.outerIndexPtr();
+  const int* inner = L.innerIndexPtr();
+  const double* value = L.valuePtr();
+  for (int j = n - 1; j >= 0; --j) {
+    double* zj = Z->col(j).data();
+    for (int k = j + 1; k < n; ++k) zj[k] = (*Z)(j, k);
+    for (int i = j; i >= 0; --i) {
+      const double lii = value[outer[i]];
+      double s = i == j ? 1.0 / lii : 0.0;
+      for (int q = outer[i] + 1; q < outer[i + 1]; ++q) s -= value[q] * zj[inner[q]];
+      zj[i] = s / lii;
+    }
+  }
+}
+
+// In place: M(i, j) <- scale(i) scale(j) M(perm(i), perm(j)) (columns moved along the
+// permutation's cycles, then each column gathered and scaled).
+void PermuteAndScale(const Eigen::VectorXi& perm, const Eigen::VectorXd& scale, Eigen::MatrixXd* M) {
+  const int n = static_cast<int>(M->cols());
+  std::vector<char> done(n, 0);
+  Eigen::VectorXd tmp(n);
+  for (int j0 = 0; j0 < n; ++j0) {
+    if (done[j0]) continue;
+    tmp = M->col(j0);
+    for (int j = j0;;) {
+      done[j] = 1;
+      const int k = perm(j);
+      if (k == j0) {
+        M->col(j) = tmp;
+        break;
+      }
+      M->col(j) = M->col(k);
+      j = k;
+    }
+  }
+  for (int j = 0; j < n; ++j) {
+    tmp = M->col(j);
+    double* out = M->col(j).data();
+    for (int i = 0; i < n; ++i) out[i] = scale(i) * scale(j) * tmp(perm(i));
+  }
+}
+
+// Fast path of TangentCovariance. On entry *M holds the unit-diagonal S = D J^T J D (its lower
+// triangle is read). S^-1 comes from a Cholesky factorisation: sparse with AMD ordering and the
+// Takahashi inverse, computed in *M's storage, when at most 20% of S is nonzero (the joint
+// problems are block banded with a dense calibration border), dense Eigen::LLT otherwise; the
+// largest eigenvalue by Lanczos, the `count` smallest eigenpairs by block inverse iteration.
+// Returns true with *M = D S^-1 D (the covariance). Returns false, *M's lower triangle still S,
+// when S is not numerically positive definite (the Cholesky fails, a value is not finite, or
+// lambda_min <= 1e-12 lambda_max): the caller then takes the full eigendecomposition.
+bool FastCovariance(const Eigen::VectorXd& scale, int count, Eigen::MatrixXd* M, double* lambda_max,
+                    Eigen::VectorXd* lambda_small, Eigen::MatrixXd* vectors_small) {
+  const int n = static_cast<int>(M->rows());
+  const Eigen::MatrixXd& S = *M;
+  for (int j = 0; j < n; ++j)
+    if (!S.col(j).tail(n - j).allFinite()) return false;
+  auto full_rank = [&]() {
+    *lambda_max = std::max(*lambda_max, lambda_small->maxCoeff());
+    return std::isfinite(*lambda_max) && lambda_small->allFinite() && vectors_small->allFinite() &&
+           (*lambda_small)(0) > kRankThreshold * *lambda_max;
+  };
+  // Nonzeros of S's lower triangle per column, up to the sparse limit.
+  const double max_lower = 0.1 * n * static_cast<double>(n) + n;
+  Eigen::VectorXi column_nonzeros = Eigen::VectorXi::Zero(n);
+  double lower_nonzeros = 0.0;
+  for (int j = 0; j < n && lower_nonzeros <= max_lower; ++j) {
+    for (int i = j; i < n; ++i) column_nonzeros(j) += S(i, j) != 0.0;
+    lower_nonzeros += column_nonzeros(j);
+  }
+  ScaledOperators op;
+  if (lower_nonzeros <= max_lower) {
+    Eigen::SparseMatrix<double> S_lower(n, n);
+    S_lower.reserve(column_nonzeros);
+    for (int j = 0; j < n; ++j)
+      for (int i = j; i < n; ++i)
+        if (S(i, j) != 0.0) S_lower.insert(i, j) = S(i, j);
+    S_lower.makeCompressed();
+    Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt(S_lower);
+    if (llt.info() != Eigen::Success) return false;
+    const Eigen::SparseMatrix<double>& L = llt.matrixL().nestedExpression();
+    if (TakahashiLayout(L)) {
+      op.times = [&S_lower](const Eigen::MatrixXd& X) -> Eigen::MatrixXd {
+        return S_lower.selfadjointView<Eigen::Lower>() * X;
+      };
+      op.solve = [&llt](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return llt.solve(X); };
+      *lambda_max = LargestEigenvalue(op, n);
+      SmallestEigenpairs(op, n, count, *lambda_max, lambda_small, vectors_small);
+      if (!full_rank()) return false;
+      TakahashiInverse(L, M);  // (P S P^T)^-1, P S P^T = L L^T with (P x)(perm(i)) = x(i)
+      if (M->allFinite()) {
+        PermuteAndScale(llt.permutationP().indices(), scale, M);
+        return true;
+      }
+      M->setZero();  // restore S for the caller
+      for (int j = 0; j < n; ++j)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(S_lower, j); it; ++it)
+          (*M)(it.row(), j) = (*M)(j, it.row()) = it.value();
+      return false;
+    }
+  }
+  const Eigen::LLT<Eigen::MatrixXd> llt(S);
+  if (llt.info() != Eigen::Success) return false;
+  op.times = [&S](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return S.selfadjointView<Eigen::Lower>() * X; };
+  op.solve = [&llt](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return llt.solve(X); };
+  *lambda_max = LargestEigenvalue(op, n);
+  SmallestEigenpairs(op, n, count, *lambda_max, lambda_small, vectors_small);
+  if (!full_rank()) return false;
+  Eigen::MatrixXd S_inv = llt.solve(Eigen::MatrixXd::Identity(n, n));
+  if (!S_inv.allFinite()) return false;
+  S_inv = 0.5 * (S_inv + S_inv.transpose()).eval();
+  *M = scale.asDiagonal() * S_inv * scale.asDiagonal();
+  return true;
+}
+
+// J^T J of the CRS Jacobian's first free_cols columns (the others: constant blocks). Runs of
+// consecutive rows with the same columns (the rows of one residual block, and of neighbouring
+// blocks on the same parameters) are gathered into a dense block G, whose G^T G is one small
+// product added once per run instead of once per row.
+Eigen::MatrixXd NormalMatrix(const ceres::CRSMatrix& crs, int free_cols) {
+  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(free_cols, free_cols);
+  constexpr int kMaxRun = 256;
+  std::vector<int> positions, columns;  // within a row: offsets of the free columns, their columns
+  Eigen::MatrixXd G;
+  int r = 0;
+  while (r < crs.num_rows) {
+    const int begin = crs.rows[r], length = crs.rows[r + 1] - begin;
+    int end = r + 1;
+    while (end < crs.num_rows && end - r < kMaxRun && crs.rows[end + 1] - crs.rows[end] == length &&
+           std::equal(crs.cols.begin() + begin, crs.cols.begin() + begin + length,
+                      crs.cols.begin() + crs.rows[end]))
+      ++end;
+    positions.clear();
+    columns.clear();
+    for (int a = 0; a < length; ++a)
+      if (crs.cols[begin + a] < free_cols) {
+        positions.push_back(a);
+        columns.push_back(crs.cols[begin + a]);
+      }
+    const int k = static_cast<int>(columns.size());
+    if (k > 0) {
+      G.resize(end - r, k);
+      for (int row = r; row < end; ++row)
+        for (int a = 0; a < k; ++a) G(row - r, a) = crs.values[crs.rows[row] + positions[a]];
+      Eigen::MatrixXd H = Eigen::MatrixXd::Zero(k, k);
+      H.selfadjointView<Eigen::Lower>().rankUpdate(G.transpose());  // lower triangle of G^T G
+      for (int b = 0; b < k; ++b) {
+        JtJ(columns[b], columns[b]) += H(b, b);
+        for (int a = b + 1; a < k; ++a) {  // both triangles from the one value: JtJ stays symmetric
+          JtJ(columns[a], columns[b]) += H(a, b);
+          JtJ(columns[b], columns[a]) += H(a, b);
+        }
+      }
+    }
+    r = end;
+  }
+  return JtJ;
+}
+
+}  // namespace
+
 Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                   const std::vector<double*>& constant_blocks,
                                   const std::vector<std::string>& names, Observability* observability) {
@@ -135,50 +418,50 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
   eo.apply_loss_function = true;
   ceres::CRSMatrix crs;
   problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs);
-  Eigen::MatrixXd JtJ = Eigen::MatrixXd::Zero(free_cols, free_cols);
-  for (int r = 0; r < crs.num_rows; ++r) {
-    for (int a = crs.rows[r]; a < crs.rows[r + 1]; ++a) {
-      const int ca = crs.cols[a];
-      if (ca >= free_cols) continue;
-      for (int bb = a; bb < crs.rows[r + 1]; ++bb) {
-        const int cb = crs.cols[bb];
-        if (cb >= free_cols) continue;
-        const double v = crs.values[a] * crs.values[bb];
-        JtJ(ca, cb) += v;
-        if (cb != ca) JtJ(cb, ca) += v;
-      }
+  Eigen::MatrixXd M = NormalMatrix(crs, free_cols);  // J^T J, then S, then the covariance
+  observability->tangent_size = free_cols;
+  observability->weakest.clear();
+  if (free_cols == 0) {
+    observability->rank = 0;
+    observability->condition = 0.0;
+    return M;
+  }
+  const Eigen::VectorXd scale = M.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  for (int j = 0; j < free_cols; ++j)
+    for (int i = 0; i < free_cols; ++i) M(i, j) = scale(i) * M(i, j) * scale(j);  // S = D J^T J D
+  const Eigen::MatrixXd& S = M;
+  const int weakest = std::min(3, free_cols);
+
+  // Fast path: S positive definite (the usual case), no full eigendecomposition.
+  {
+    double lmax = 0.0;
+    Eigen::VectorXd lambda;
+    Eigen::MatrixXd vectors;
+    if (FastCovariance(scale, weakest, &M, &lmax, &lambda, &vectors)) {
+      observability->rank = free_cols;
+      observability->condition = lmax / std::max(lambda(0), 1e-300);
+      for (int i = 0; i < weakest; ++i)
+        observability->weakest.push_back(WeakDirectionText(lambda(i), vectors.col(i), names));
+      return M;
     }
   }
-  const Eigen::VectorXd scale = JtJ.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
-  const Eigen::MatrixXd S = scale.asDiagonal() * JtJ * scale.asDiagonal();
+
+  // Rank deficient or not positive definite: eigendecomposition and pseudo-inverse.
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(S);
   const Eigen::VectorXd lambda = eig.eigenvalues();
   const double lmax = lambda.maxCoeff();
   Eigen::VectorXd inv = Eigen::VectorXd::Zero(free_cols);
   int rank = 0;
   for (int i = 0; i < free_cols; ++i) {
-    if (lambda(i) > 1e-12 * lmax) {
+    if (lambda(i) > kRankThreshold * lmax) {
       inv(i) = 1.0 / lambda(i);
       ++rank;
     }
   }
-  observability->tangent_size = free_cols;
   observability->rank = rank;
   observability->condition = lmax / std::max(lambda.minCoeff(), 1e-300);
-  observability->weakest.clear();
-  auto name = [&](int i) { return i < static_cast<int>(names.size()) ? names[i] : "column " + std::to_string(i); };
-  for (int i = 0; i < std::min(3, free_cols); ++i) {  // eigenvalues ascend: weakest first
-    const Eigen::VectorXd v = eig.eigenvectors().col(i);
-    int i1 = 0, i2 = 0;
-    v.cwiseAbs().maxCoeff(&i1);
-    Eigen::VectorXd w = v.cwiseAbs();
-    w(i1) = 0.0;
-    w.maxCoeff(&i2);
-    char buf[200];
-    std::snprintf(buf, sizeof buf, "eigenvalue %.3g: %s (%.2f), %s (%.2f)", lambda(i), name(i1).c_str(),
-                  v(i1), name(i2).c_str(), v(i2));
-    observability->weakest.push_back(buf);
-  }
+  for (int i = 0; i < weakest; ++i)  // eigenvalues ascend: weakest first
+    observability->weakest.push_back(WeakDirectionText(lambda(i), eig.eigenvectors().col(i), names));
   return scale.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() *
          scale.asDiagonal();
 }

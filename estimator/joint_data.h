@@ -105,8 +105,11 @@ void AddCalibrationPriors(const JointOptions& o, const FlightConfig& config, Cal
                           ceres::Problem* problem);
 
 /// Covariance of the free blocks at the current values, from J^T J of the weighted residuals
-/// (after the loss functions) in the tangent space, by a scaled eigendecomposition: directions
-/// with eigenvalue below 1e-12 x the largest are left out (pseudo-inverse). `blocks` are the free
+/// (after the loss functions) in the tangent space, scaled to unit diagonal: by Cholesky (sparse
+/// with AMD ordering and the Takahashi inverse when J^T J is sparse, else dense), the largest
+/// eigenvalue by Lanczos and the weakest three by block inverse iteration; when the Cholesky fails
+/// or the smallest eigenvalue is below 1e-12 x the largest, by the eigendecomposition with those
+/// directions left out (pseudo-inverse). `blocks` are the free
 /// blocks in column order, `constant_blocks` others the problem holds (evaluated, not in the
 /// covariance). names: one per tangent column (for the weakest directions). Fills *observability.
 Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,

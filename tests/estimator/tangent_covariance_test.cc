@@ -1,0 +1,480 @@
+// \brief Tests of joint_detail::TangentCovariance (estimator/joint_data.h) on linear problems
+// r = A x - b with a chosen A: the covariance (A^T A)^-1, the rank, the condition and the weakest
+// directions against a dense eigendecomposition computed here from A, on dense, sparse,
+// rank-deficient and large block-banded problems.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+#include <Eigen/SparseCore>
+#include <ceres/ceres.h>
+#include <gtest/gtest.h>
+
+#include "estimator/joint_data.h"
+
+namespace spinaxis {
+namespace {
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// r = sum_k A_k x_k - b over its parameter blocks x_k (A_k: rows x size of block k).
+class LinearCost : public ceres::CostFunction {
+ public:
+  LinearCost(std::vector<Eigen::MatrixXd> A, Eigen::VectorXd b) : A_(std::move(A)), b_(std::move(b)) {
+    set_num_residuals(static_cast<int>(b_.size()));
+    for (const Eigen::MatrixXd& a : A_) mutable_parameter_block_sizes()->push_back(static_cast<int>(a.cols()));
+  }
+  bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
+    const Eigen::Index m = b_.size();
+    Eigen::Map<Eigen::VectorXd> r(residuals, m);
+    r = -b_;
+    for (size_t k = 0; k < A_.size(); ++k) {
+      r += A_[k] * Eigen::Map<const Eigen::VectorXd>(x[k], A_[k].cols());
+      if (jacobians != nullptr && jacobians[k] != nullptr)
+        Eigen::Map<RowMatrix>(jacobians[k], m, A_[k].cols()) = A_[k];
+    }
+    return true;
+  }
+
+ private:
+  std::vector<Eigen::MatrixXd> A_;
+  Eigen::VectorXd b_;
+};
+
+// A linear least-squares problem assembled block by block, with the global Jacobian A (rows x
+// all ambient columns) kept for the reference.
+struct LinearProblem {
+  std::vector<int> block_size;           // ambient sizes
+  std::vector<int> block_col;            // first ambient column of each block in A
+  std::vector<std::vector<double>> x;    // parameter values
+  std::vector<std::vector<int>> residual_blocks;  // blocks of each residual
+  std::vector<Eigen::MatrixXd> residual_A;        // rows x sum of its blocks' sizes
+  int rows = 0, cols = 0;
+
+  int AddBlock(int size) {
+    block_size.push_back(size);
+    block_col.push_back(cols);
+    cols += size;
+    x.emplace_back(size, 0.1);
+    return static_cast<int>(block_size.size()) - 1;
+  }
+  void AddResidual(const std::vector<int>& blocks, const Eigen::MatrixXd& A) {
+    residual_blocks.push_back(blocks);
+    residual_A.push_back(A);
+    rows += static_cast<int>(A.rows());
+  }
+  Eigen::MatrixXd GlobalA() const {
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(rows, cols);
+    int r = 0;
+    for (size_t i = 0; i < residual_A.size(); ++i) {
+      int c = 0;
+      for (int b : residual_blocks[i]) {
+        A.block(r, block_col[b], residual_A[i].rows(), block_size[b]) += residual_A[i].middleCols(c, block_size[b]);
+        c += block_size[b];
+      }
+      r += static_cast<int>(residual_A[i].rows());
+    }
+    return A;
+  }
+  // Builds the Ceres problem (x owned here; the problem must not outlive this object).
+  std::unique_ptr<ceres::Problem> Build() {
+    auto problem = std::make_unique<ceres::Problem>();
+    for (size_t i = 0; i < residual_A.size(); ++i) {
+      std::vector<Eigen::MatrixXd> parts;
+      std::vector<double*> params;
+      int c = 0;
+      for (int b : residual_blocks[i]) {
+        parts.push_back(residual_A[i].middleCols(c, block_size[b]));
+        params.push_back(x[b].data());
+        c += block_size[b];
+      }
+      problem->AddResidualBlock(new LinearCost(parts, Eigen::VectorXd::Ones(residual_A[i].rows())), nullptr,
+                                params);
+    }
+    return problem;
+  }
+  double* Data(int b) { return x[b].data(); }
+};
+
+Eigen::MatrixXd RandomMatrix(std::mt19937* gen, int rows, int cols) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::MatrixXd A(rows, cols);
+  for (int j = 0; j < cols; ++j)
+    for (int i = 0; i < rows; ++i) A(i, j) = n(*gen);
+  return A;
+}
+
+// The reference, from the free columns' Jacobian Af: eigendecomposition of the unit-diagonal
+// S = D Af^T Af D, its pseudo-inverse (threshold 1e-12 relative), rank, condition, weakest text.
+struct Reference {
+  Eigen::MatrixXd covariance;
+  int rank = 0;
+  double condition = 0.0;
+  Eigen::VectorXd lambda;  // ascending
+  std::vector<std::string> weakest;
+};
+
+std::string WeakText(double lambda, Eigen::VectorXd v, const std::vector<std::string>& names) {
+  int i1 = 0, i2 = 0;
+  v.cwiseAbs().maxCoeff(&i1);
+  if (v(i1) < 0) v = -v;  // the convention of TangentCovariance: largest component positive
+  Eigen::VectorXd w = v.cwiseAbs();
+  w(i1) = 0.0;
+  w.maxCoeff(&i2);
+  auto name = [&](int i) { return i < static_cast<int>(names.size()) ? names[i] : "column " + std::to_string(i); };
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "eigenvalue %.3g: %s (%.2f), %s (%.2f)", lambda, name(i1).c_str(), v(i1),
+                name(i2).c_str(), v(i2));
+  return buf;
+}
+
+Reference ReferenceFromJacobian(const Eigen::MatrixXd& Af, const std::vector<std::string>& names) {
+  const Eigen::SparseMatrix<double> As = Af.sparseView();
+  const Eigen::MatrixXd JtJ = Eigen::MatrixXd(Eigen::SparseMatrix<double>(As.transpose() * As));
+  const Eigen::VectorXd d = JtJ.diagonal().cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd S = d.asDiagonal() * JtJ * d.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(S);
+  Reference ref;
+  ref.lambda = eig.eigenvalues();
+  const double lmax = ref.lambda.maxCoeff();
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(S.rows());
+  for (int i = 0; i < S.rows(); ++i)
+    if (ref.lambda(i) > 1e-12 * lmax) {
+      inv(i) = 1.0 / ref.lambda(i);
+      ++ref.rank;
+    }
+  ref.condition = lmax / std::max(ref.lambda(0), 1e-300);
+  ref.covariance = d.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() *
+                   d.asDiagonal();
+  for (int i = 0; i < std::min<int>(3, S.rows()); ++i)
+    ref.weakest.push_back(WeakText(ref.lambda(i), eig.eigenvectors().col(i), names));
+  return ref;
+}
+
+// (Af^T Af)^-1 to about machine precision from an approximation X0: one step of iterative
+// refinement X1 = X0 + X0 (I - N X0) with N = Af^T Af and the residual in long double (forming N
+// in double alone costs about cond(S) x 1e-16 relative, which is 1e-8 here).
+Eigen::MatrixXd RefinedInverse(const Eigen::MatrixXd& Af, const Eigen::MatrixXd& X0) {
+  using MatrixL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+  const Eigen::SparseMatrix<long double> Al = Eigen::SparseMatrix<double>(Af.sparseView()).cast<long double>();
+  const Eigen::SparseMatrix<long double> N = Al.transpose() * Al;
+  const MatrixL R = MatrixL::Identity(X0.rows(), X0.cols()) - N * X0.cast<long double>();
+  return X0 + X0 * R.cast<double>();
+}
+
+// Largest |C(i,j) - R(i,j)| / sqrt(R(i,i) R(j,j)) (error relative to the sigmas).
+double RelativeCovarianceError(const Eigen::MatrixXd& C, const Eigen::MatrixXd& R) {
+  double e = 0.0;
+  for (int j = 0; j < R.cols(); ++j)
+    for (int i = 0; i < R.rows(); ++i)
+      e = std::max(e, std::abs(C(i, j) - R(i, j)) / std::sqrt(R(i, i) * R(j, j)));
+  return e;
+}
+
+std::vector<std::string> ColumnNames(int n) {
+  std::vector<std::string> names;
+  for (int i = 0; i < n; ++i) names.push_back(std::string("p").append(std::to_string(i)));
+  return names;
+}
+
+// True when text names column `name` with a component of +-0.71 (an equal pair).
+bool NamesHalfPair(const std::string& text, const std::string& name) {
+  return text.find(name + " (0.71)") != std::string::npos || text.find(name + " (-0.71)") != std::string::npos;
+}
+
+// A dense problem: 40 rows, free blocks of 3, 3 (second ambient coordinate held by a
+// SubsetManifold: tangent 2) and 4, one constant block of 2 that the covariance must ignore;
+// column scales from 1e-3 to 1e3.
+struct DenseCase {
+  LinearProblem lp;
+  std::unique_ptr<ceres::Problem> problem;
+  std::vector<double*> free_blocks, constant_blocks;
+  Eigen::MatrixXd Af;  // tangent Jacobian of the free blocks
+};
+
+void MakeDense(DenseCase* c, bool duplicate_column) {
+  std::mt19937 gen(7);
+  const int a = c->lp.AddBlock(3), m = c->lp.AddBlock(3), e = c->lp.AddBlock(4), k = c->lp.AddBlock(2);
+  Eigen::MatrixXd A = RandomMatrix(&gen, 40, 12);
+  const double scales[12] = {1e-3, 1.0, 30.0, 1e3, 0.2, 5.0, 1.0, 1e-2, 7.0, 0.5, 1.0, 2.0};
+  for (int j = 0; j < 12; ++j) A.col(j) *= scales[j];
+  if (duplicate_column) A.col(8) = A.col(1);  // e's third column equals a's second
+  c->lp.AddResidual({a, m, e, k}, A);
+  c->problem = c->lp.Build();
+  c->problem->SetManifold(c->lp.Data(m), new ceres::SubsetManifold(3, {1}));
+  c->free_blocks = {c->lp.Data(a), c->lp.Data(m), c->lp.Data(e)};
+  c->constant_blocks = {c->lp.Data(k)};
+  const Eigen::MatrixXd G = c->lp.GlobalA();
+  c->Af.resize(G.rows(), 9);
+  c->Af << G.leftCols(3), G.col(3), G.col(5), G.middleCols(6, 4);
+}
+
+TEST(TangentCovariance, DenseProblemGivesTheInverseOfAtAAndTheReferenceObservability) {
+  DenseCase c;
+  MakeDense(&c, false);
+  const std::vector<std::string> names = ColumnNames(9);
+  Observability obs;
+  const Eigen::MatrixXd cov =
+      joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, c.constant_blocks, names, &obs);
+  const Eigen::MatrixXd expected = (c.Af.transpose() * c.Af).inverse();
+  ASSERT_EQ(cov.rows(), 9);
+  EXPECT_LT(RelativeCovarianceError(cov, expected), 1e-9);
+  const Reference ref = ReferenceFromJacobian(c.Af, names);
+  EXPECT_EQ(obs.tangent_size, 9);
+  EXPECT_EQ(obs.rank, 9);
+  EXPECT_NEAR(obs.condition, ref.condition, 1e-8 * ref.condition);
+  EXPECT_EQ(obs.weakest, ref.weakest);
+}
+
+TEST(TangentCovariance, DuplicatedColumnGivesRankNMinusOneAndTheEigenPseudoInverse) {
+  DenseCase c;
+  MakeDense(&c, true);
+  const std::vector<std::string> names = ColumnNames(9);
+  Observability obs;
+  const Eigen::MatrixXd cov =
+      joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, c.constant_blocks, names, &obs);
+  const Reference ref = ReferenceFromJacobian(c.Af, names);
+  ASSERT_EQ(ref.rank, 8);
+  EXPECT_EQ(obs.rank, 8);
+  EXPECT_TRUE(cov.allFinite());
+  EXPECT_TRUE(std::isfinite(obs.condition));
+  EXPECT_GT(obs.condition, 1e12);
+  EXPECT_LT(RelativeCovarianceError(cov, ref.covariance), 1e-9);
+  // The unobservable direction is the duplicated pair: a's second (p1) against e's third (p7).
+  ASSERT_EQ(obs.weakest.size(), 3u);
+  EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p1")) << obs.weakest[0];
+  EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p7")) << obs.weakest[0];
+  EXPECT_EQ(obs.weakest[1], ref.weakest[1]);
+  EXPECT_EQ(obs.weakest[2], ref.weakest[2]);
+}
+
+// A sparse problem: 15 blocks of 3 each seen by their own residual with a shared border block of
+// 2 (block diagonal plus a dense border, as the pieces and the calibration of the joint problem).
+struct SparseCase {
+  LinearProblem lp;
+  std::unique_ptr<ceres::Problem> problem;
+  std::vector<double*> free_blocks;
+  Eigen::MatrixXd Af;
+};
+
+// duplicate_column: block 6's third column is its second plus duplicate_noise x N(0, 1).
+void MakeSparse(SparseCase* c, bool duplicate_column, double duplicate_noise = 0.0) {
+  std::mt19937 gen(11);
+  std::vector<int> blocks;
+  for (int i = 0; i < 15; ++i) blocks.push_back(c->lp.AddBlock(3));
+  const int border = c->lp.AddBlock(2);
+  for (int i = 0; i < 15; ++i) {
+    Eigen::MatrixXd A = RandomMatrix(&gen, 8, 5);
+    A.col(0) *= std::pow(10.0, (i % 5) - 2);  // scales 1e-2 .. 1e2
+    A.rightCols(2) *= 0.3;
+    if (duplicate_column && i == 6) A.col(2) = A.col(1) + duplicate_noise * RandomMatrix(&gen, 8, 1);
+    c->lp.AddResidual({blocks[i], border}, A);
+  }
+  c->problem = c->lp.Build();
+  for (int b : blocks) c->free_blocks.push_back(c->lp.Data(b));
+  c->free_blocks.push_back(c->lp.Data(border));
+  c->Af = c->lp.GlobalA();
+}
+
+TEST(TangentCovariance, SparseProblemGivesTheInverseOfAtAAndTheReferenceObservability) {
+  SparseCase c;
+  MakeSparse(&c, false);
+  const std::vector<std::string> names = ColumnNames(40);  // fewer than 47: "column i" past them
+  Observability obs;
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, names, &obs);
+  const Eigen::MatrixXd expected = (c.Af.transpose() * c.Af).inverse();
+  ASSERT_EQ(cov.rows(), 47);
+  EXPECT_LT(RelativeCovarianceError(cov, expected), 1e-9);
+  EXPECT_LT((cov - cov.transpose()).cwiseAbs().maxCoeff(), 1e-12 * cov.cwiseAbs().maxCoeff());
+  const Reference ref = ReferenceFromJacobian(c.Af, names);
+  EXPECT_EQ(obs.tangent_size, 47);
+  EXPECT_EQ(obs.rank, 47);
+  EXPECT_NEAR(obs.condition, ref.condition, 1e-8 * ref.condition);
+  EXPECT_EQ(obs.weakest, ref.weakest);
+}
+
+TEST(TangentCovariance, SparseDuplicatedColumnFallsBackToThePseudoInverse) {
+  SparseCase c;
+  MakeSparse(&c, true);
+  const std::vector<std::string> names = ColumnNames(47);
+  Observability obs;
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, names, &obs);
+  const Reference ref = ReferenceFromJacobian(c.Af, names);
+  ASSERT_EQ(ref.rank, 46);
+  EXPECT_EQ(obs.rank, 46);
+  EXPECT_TRUE(cov.allFinite());
+  EXPECT_LT(RelativeCovarianceError(cov, ref.covariance), 1e-9);
+  ASSERT_EQ(obs.weakest.size(), 3u);
+  EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p19")) << obs.weakest[0];  // block 6, columns 1, 2
+  EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p20")) << obs.weakest[0];
+}
+
+TEST(TangentCovariance, NearlyDuplicatedColumnBelowTheThresholdIsRankDeficient) {
+  // The Cholesky succeeds (lambda_min about 1e-14 lambda_max), the rank test sends it to the
+  // eigendecomposition: rank n - 1 and the pseudo-inverse without that direction.
+  SparseCase c;
+  MakeSparse(&c, true, 1e-7);
+  const std::vector<std::string> names = ColumnNames(47);
+  Observability obs;
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, names, &obs);
+  const Reference ref = ReferenceFromJacobian(c.Af, names);
+  ASSERT_EQ(ref.rank, 46);
+  EXPECT_GT(ref.lambda(0), 0.0);
+  EXPECT_EQ(obs.rank, 46);
+  EXPECT_TRUE(cov.allFinite());
+  EXPECT_LT(RelativeCovarianceError(cov, ref.covariance), 1e-9);
+  EXPECT_GT(obs.condition, 1e12);  // lambda_min is at the rounding level of forming J^T J
+}
+
+TEST(TangentCovariance, AParameterBlockAloneIsExactAndEmptyIsHandled) {
+  // Tangent size 2 (< the block of 6 vectors and < 3 weakest directions).
+  LinearProblem lp;
+  const int b = lp.AddBlock(2);
+  Eigen::MatrixXd A(3, 2);
+  A << 2.0, 0.0, 1.0, 1.0, 0.0, 3.0;
+  lp.AddResidual({b}, A);
+  auto problem = lp.Build();
+  Observability obs;
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(problem.get(), {lp.Data(b)}, {}, {"u", "v"}, &obs);
+  EXPECT_LT(RelativeCovarianceError(cov, (A.transpose() * A).inverse()), 1e-12);
+  EXPECT_EQ(obs.rank, 2);
+  EXPECT_EQ(obs.weakest.size(), 2u);
+  const Reference ref = ReferenceFromJacobian(A, {"u", "v"});
+  EXPECT_EQ(obs.weakest, ref.weakest);
+  EXPECT_NEAR(obs.condition, ref.condition, 1e-10 * ref.condition);
+
+  Observability none;
+  const Eigen::MatrixXd empty = joint_detail::TangentCovariance(problem.get(), {}, {lp.Data(b)}, {}, &none);
+  EXPECT_EQ(empty.rows(), 0);
+  EXPECT_EQ(none.tangent_size, 0);
+  EXPECT_EQ(none.rank, 0);
+  EXPECT_TRUE(none.weakest.empty());
+}
+
+// The shape of the dynamic stage's problem: 163 nodes of 7 (block tridiagonal: each residual sees
+// two neighbouring nodes) and a dense border of 23 (calibration, aero) seen by every residual:
+// 1164 columns. Three near-collinear column groups make three distinct weak directions
+// (scaled eigenvalues about 1e-8, 1e-7, 1e-6), the rest is well conditioned.
+struct BandedCase {
+  LinearProblem lp;
+  std::unique_ptr<ceres::Problem> problem;
+  std::vector<double*> free_blocks;
+  Eigen::MatrixXd Af;
+};
+
+void MakeBanded(BandedCase* c, bool duplicate_column) {
+  constexpr int kNodes = 163, kBorder = 23, kRows = 40;
+  std::mt19937 gen(3);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  auto near = [&](double level) {
+    Eigen::VectorXd g(kRows);
+    for (int r = 0; r < kRows; ++r) g(r) = level * noise(gen);
+    return g;
+  };
+  std::vector<int> nodes;
+  for (int i = 0; i < kNodes; ++i) nodes.push_back(c->lp.AddBlock(7));
+  const int border = c->lp.AddBlock(kBorder);
+  for (int i = 0; i < kNodes; ++i) {
+    const bool last = i + 1 == kNodes;
+    const int node_cols = last ? 7 : 14;
+    Eigen::MatrixXd A = RandomMatrix(&gen, kRows, node_cols + kBorder);
+    // Every relation holds in all rows of a column (both residuals that see a node).
+    for (int node = i, off = 0; off < node_cols; ++node, off += 7) {
+      A.col(off + 0) *= 1e3;  // column scales the diagonal scaling must remove
+      A.col(off + 3) *= 1e-2;
+      if (node == 20) A.col(off + 6) = 1e-3 * A.col(off + 0) + 0.5 * A.col(off + 1) + near(3e-4);
+      if (node == 90) A.col(off + 4) = A.col(off + 2) - 30.0 * A.col(off + 3) + near(1e-3);
+      if (duplicate_column && node == 51) A.col(off + 2) = A.col(off + 1);
+    }
+    auto B = A.rightCols(kBorder);
+    B *= 0.05;
+    B.col(3) = 0.7 * B.col(4) + 0.2 * B.col(5) + near(0.05 * 3e-3);
+    if (last)
+      c->lp.AddResidual({nodes[i], border}, A);
+    else
+      c->lp.AddResidual({nodes[i], nodes[i + 1], border}, A);
+  }
+  c->problem = c->lp.Build();
+  for (int b : nodes) c->free_blocks.push_back(c->lp.Data(b));
+  c->free_blocks.push_back(c->lp.Data(border));
+  c->Af = c->lp.GlobalA();
+}
+
+double Seconds(std::chrono::steady_clock::time_point a) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+}
+
+TEST(TangentCovariance, LargeBlockBandedProblemAgreesWithTheEigendecomposition) {
+  BandedCase c;
+  MakeBanded(&c, false);
+  const int n = static_cast<int>(c.Af.cols());
+  ASSERT_EQ(n, 1164);
+  const std::vector<std::string> names = ColumnNames(n);
+  Observability obs;
+  auto t0 = std::chrono::steady_clock::now();
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, names, &obs);
+  const double fast_s = Seconds(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  const Reference ref = ReferenceFromJacobian(c.Af, names);  // J^T J, scaling, eigen, pseudo-inverse
+  const double eigen_s = Seconds(t0);  // its J^T J is a sparse product: the eigendecomposition dominates
+  std::cout << "[ timing ] TangentCovariance (fast path, incl. Evaluate and J^T J): " << fast_s
+            << " s; reference dense eigendecomposition path: " << eigen_s << " s\n";
+  ::testing::Test::RecordProperty("fast_path_ms", static_cast<int>(std::lround(1e3 * fast_s)));
+  ::testing::Test::RecordProperty("eigen_path_ms", static_cast<int>(std::lround(1e3 * eigen_s)));
+
+  // The problem is as intended: full rank, condition about 1e8 after scaling, three weak values.
+  ASSERT_EQ(ref.rank, n);
+  EXPECT_GT(ref.condition, 1e7);
+  EXPECT_LT(ref.condition, 1e10);
+  EXPECT_LT(ref.lambda(2), 1e-4 * ref.lambda(3));
+
+  EXPECT_EQ(obs.tangent_size, n);
+  EXPECT_EQ(obs.rank, n);
+  // The covariance against (A^T A)^-1 refined to machine precision; the eigen path itself is off
+  // by a few 1e-8 at this condition (printed).
+  const Eigen::MatrixXd truth = RefinedInverse(c.Af, ref.covariance);
+  auto diagonal_error = [&](const Eigen::MatrixXd& C) {
+    double e = 0.0;
+    for (int i = 0; i < n; ++i) e = std::max(e, std::abs(C(i, i) - truth(i, i)) / truth(i, i));
+    return e;
+  };
+  std::cout << "[ accuracy ] largest relative error of a variance: fast path " << diagonal_error(cov)
+            << ", eigen path " << diagonal_error(ref.covariance) << "\n";
+  EXPECT_LT(diagonal_error(cov), 1e-8);
+  EXPECT_LT(RelativeCovarianceError(cov, truth), 1e-8);
+  EXPECT_LT(RelativeCovarianceError(cov, ref.covariance), 1e-7);
+  // lambda_min through the condition (lambda_max / lambda_min); the three weakest as text
+  // (eigenvalue to 3 digits, the two largest components to 0.01).
+  EXPECT_NEAR(obs.condition, ref.condition, 1e-6 * ref.condition);
+  EXPECT_EQ(obs.weakest, ref.weakest);
+  for (const std::string& w : obs.weakest) std::cout << "[ weakest ] " << w << "\n";
+}
+
+TEST(TangentCovariance, LargeRankDeficientProblemFallsBackWithoutCrashing) {
+  BandedCase c;
+  MakeBanded(&c, true);
+  const int n = static_cast<int>(c.Af.cols());
+  const std::vector<std::string> names = ColumnNames(n);
+  Observability obs;
+  const auto t0 = std::chrono::steady_clock::now();
+  const Eigen::MatrixXd cov = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, names, &obs);
+  const double fallback_s = Seconds(t0);
+  std::cout << "[ timing ] TangentCovariance on the rank-deficient problem (fast attempt + eigen fallback): "
+            << fallback_s << " s\n";
+  EXPECT_EQ(obs.rank, n - 1);
+  EXPECT_TRUE(cov.allFinite());
+  ASSERT_FALSE(obs.weakest.empty());
+  EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p358")) << obs.weakest[0];  // node 51, columns 1, 2
+  EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p359")) << obs.weakest[0];
+}
+
+}  // namespace
+}  // namespace spinaxis
