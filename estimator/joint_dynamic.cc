@@ -21,6 +21,12 @@ namespace {
 
 constexpr double kAltRef_m = 50000.0;          // x = 0 of the torque model [m]
 constexpr double kScaleHeightPrior_m = 7200.0;  // a1 prior mean = log(10 km / this) (ASSUMED)
+// |h| = |H| / I_t above this is no rocket's motion (A09.209-1: 0.72 rad/s; 50 rad/s would be 8
+// turns of coning per second) [rad/s]: a node beyond it comes from a diverged solve or extension.
+constexpr double kMaxH_rad_s = 50.0;
+// The h process noise estimated from the data narrows to no less than this [rad/s/sqrt(s)]
+// (smaller ones make the solve stiff: 1e-7 took 3x as long as 1e-5).
+constexpr double kMinHSigma = 2e-6;
 
 
 struct Node {
@@ -112,7 +118,9 @@ class Stage {
     return items;
   }
 
-  void Build(const Scope& sc, ceres::Problem* p) {
+  // joins (optional): each join's index and residual block.
+  void Build(const Scope& sc, ceres::Problem* p,
+             std::vector<std::pair<size_t, ceres::ResidualBlockId>>* joins = nullptr) {
     const size_t n = nodes_.size();
     std::vector<char> present(n, 0);
     // One track cache per interval, shared by its magnetometer, lunar and defect costs.
@@ -146,11 +154,12 @@ class Stage {
     }
     for (size_t i = sc.join_lo; i < sc.join_hi && i + 1 < n; ++i) {
       const double dt = iv_[i].t1 - iv_[i].t0;
-      p->AddResidualBlock(
-          new SpinNodeDefectCost(cache(i), 1e-5, o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt) * HScale(i),
+      const ceres::ResidualBlockId id = p->AddResidualBlock(
+          new SpinNodeDefectCost(cache(i), 1e-5, h_sigma_ * std::sqrt(dt) * HScale(i),
                                  o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt)),
           nullptr, nodes_[i].q.data(), nodes_[i].rate.data(), aero_.data(), nodes_[i + 1].q.data(),
           nodes_[i + 1].rate.data());
+      if (joins) joins->emplace_back(i, id);
       present[i] = present[i + 1] = 1;
     }
     for (size_t i = 0; i < n; ++i) {
@@ -166,6 +175,12 @@ class Stage {
       // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
       const Eigen::Vector3d sigma(3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma);
       p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(mean, sigma), nullptr, aero_.data());
+      // Bounds at 5 prior sigmas: a local solve with few data once took a1 to +6 sigma and a2 to
+      // -16 sigma, and the torque so extrapolated to a denser altitude sent h to 1e115 rad/s.
+      for (int k = 0; k < kSpinAeroSize; ++k) {
+        p->SetParameterLowerBound(aero_.data(), k, mean(k) - 5.0 * sigma(k));
+        p->SetParameterUpperBound(aero_.data(), k, mean(k) + 5.0 * sigma(k));
+      }
     } else {
       p->SetParameterBlockConstant(aero_.data());
     }
@@ -177,7 +192,8 @@ class Stage {
     }
   }
 
-  // One solve; when Ceres reports no usable solution the blocks are put back as they were.
+  // One solve; when Ceres reports no usable solution, or one with an implausible node, the
+  // blocks are put back as they were.
   ceres::Solver::Summary Solve(const Scope& sc, int max_iterations) {
     const std::vector<Node> nodes = nodes_;
     const std::array<double, kSpinAeroSize> aero = aero_;
@@ -185,7 +201,9 @@ class Stage {
     ceres::Problem p;
     Build(sc, &p);
     ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
-    if (!r.IsSolutionUsable() || !Finite()) {
+    bool plausible = Finite();
+    for (size_t i = 0; i < nodes_.size() && plausible; ++i) plausible = NodePlausible(i);
+    if (!r.IsSolutionUsable() || !plausible) {
       nodes_ = nodes;
       aero_ = aero;
       cal_ = cal;
@@ -204,34 +222,105 @@ class Stage {
 
   double HScale(size_t i) const { return i < h_scale_.size() ? h_scale_[i] : 1.0; }
 
-  // The process noise of h adapted to the joins' misfit: per join the squared normalised h
-  // defect (3 components, expected 1 each where the random walk is right), averaged over the
-  // joins within +-5; where that mean exceeds 1 the join's sigma grows by its square root (never
-  // shrinks). A torque the model lacks (e.g. a layered atmosphere) then widens the freedom and the
-  // covariance where it acts instead of leaving overconfident sigmas. Returns the largest factor.
-  double AdaptProcessNoise() {
+  // The free blocks of a built problem in covariance column order: every present node (q, rate),
+  // the torque model, the calibration. node_col: each node's first column (-1: absent).
+  std::vector<double*> FreeBlocks(const ceres::Problem& p, std::vector<int>* node_col) {
+    std::vector<double*> blocks;
+    node_col->assign(nodes_.size(), -1);
+    int col = 0;
+    for (size_t i = 0; i < nodes_.size(); ++i) {
+      double* q = nodes_[i].q.data();
+      if (!p.HasParameterBlock(q) || p.IsParameterBlockConstant(q)) continue;
+      (*node_col)[i] = col;
+      blocks.push_back(q);
+      blocks.push_back(nodes_[i].rate.data());
+      col += 7;
+    }
+    for (double* b : {aero_.data(), cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data()})
+      if (p.HasParameterBlock(b) && !p.IsParameterBlockConstant(b)) blocks.push_back(b);
+    return blocks;
+  }
+
+  // The h process noise per join by variance components (Foerstner): on the solved problem of
+  // scope sc, each join's three whitened h rows have residuals e_k and redundancies
+  // r_k = 1 - j_k P j_k^T (P the covariance of all free blocks); over the joins within +-5 the
+  // variance factor sum e^2 / sum r scales the join's variance (by at most 100 either way per
+  // pass). Where the random walk is wider than the motion needs (a flight the model describes,
+  // whose true process noise is ~0) it narrows, to at least kMinHSigma; where the model lacks a
+  // torque (a layered atmosphere) it widens, and the covariance with it. Returns the largest
+  // |log| change of a join's sigma.
+  double EstimateProcessNoise(const Scope& sc) {
     const size_t n = nodes_.size();
-    if (n < 2) return 1.0;
-    std::vector<double> d(n - 1, 0.0);
-    for (size_t i = 0; i + 1 < n; ++i) {
-      const double dt = iv_[i].t1 - iv_[i].t0;
-      const SpinNodeDefectResidual f(iv_[i].grid, 1e-5, o_.dynamic_h_sigma_rad_s_per_sqrt_s * std::sqrt(dt) * HScale(i),
-                                     o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt));
-      double r[7];
-      f(nodes_[i].q.data(), nodes_[i].rate.data(), aero_.data(), nodes_[i + 1].q.data(), nodes_[i + 1].rate.data(), r);
-      d[i] = (r[3] * r[3] + r[4] * r[4] + r[5] * r[5]) / 3.0;
+    if (n < 2) return 0.0;
+    ceres::Problem p;
+    std::vector<std::pair<size_t, ceres::ResidualBlockId>> joins;
+    Build(sc, &p, &joins);
+    if (joins.empty()) return 0.0;
+    std::vector<int> node_col;
+    const std::vector<double*> blocks = FreeBlocks(p, &node_col);
+    Observability obs;
+    const Eigen::MatrixXd P = TangentCovariance(&p, blocks, {}, {}, &obs);
+    ceres::Problem::EvaluateOptions eo;
+    eo.parameter_blocks = blocks;
+    for (const auto& j : joins) eo.residual_blocks.push_back(j.second);
+    std::vector<double> e;
+    ceres::CRSMatrix J;
+    p.Evaluate(eo, nullptr, &e, nullptr, &J);
+    std::vector<double> e2(n - 1, 0.0), red(n - 1, 0.0);
+    std::vector<char> has(n - 1, 0);
+    for (size_t k = 0; k < joins.size(); ++k) {
+      const size_t i = joins[k].first;
+      has[i] = 1;
+      for (int row = static_cast<int>(7 * k) + 3; row < static_cast<int>(7 * k) + 6; ++row) {
+        double jpj = 0.0;
+        for (int a = J.rows[row]; a < J.rows[row + 1]; ++a)
+          for (int b = J.rows[row]; b < J.rows[row + 1]; ++b)
+            if (J.cols[a] < P.rows() && J.cols[b] < P.rows()) jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];
+        e2[i] += e[static_cast<size_t>(row)] * e[static_cast<size_t>(row)];
+        red[i] += std::clamp(1.0 - jpj, 0.0, 1.0);
+      }
     }
     h_scale_.resize(n, 1.0);
-    double worst = 1.0;
+    double change = 0.0;
+    const std::vector<double> old = h_scale_;
     for (size_t i = 0; i + 1 < n; ++i) {
-      const size_t a = i >= 5 ? i - 5 : 0, b = std::min(i + 6, n - 1);
-      double m = 0.0;
-      for (size_t k = a; k < b; ++k) m += d[k];
-      m /= static_cast<double>(b - a);
-      if (std::isfinite(m) && m > 1.0) h_scale_[i] *= std::sqrt(m);
-      worst = std::max(worst, h_scale_[i]);
+      if (!has[i]) continue;
+      double se = 0.0, sr = 0.0;
+      for (size_t k = i >= 5 ? i - 5 : 0; k < std::min(i + 6, n - 1); ++k) {
+        se += e2[k];
+        sr += red[k];
+      }
+      if (!(sr > 1e-3) || !std::isfinite(se)) continue;
+      const double factor = std::clamp(se / sr, 1e-2, 1e2);
+      h_scale_[i] = std::max(old[i] * std::sqrt(factor), kMinHSigma / h_sigma_);
+      change = std::max(change, std::abs(std::log(h_scale_[i] / old[i])));
     }
-    return worst;
+    return change;
+  }
+
+  // The photometer-derived angles' sigmas scaled by their variance factor on the current
+  // solution: the mean squared normalised residual (redundancy ~1 each: ~200 angles against ~1e5
+  // magnetometer rows), in [1e-2, 1e2] per pass. Their stated sigmas (+-4 deg and +-0.5 s,
+  // section 3.5) are an upper bound: simulated ones fit to ~1/3 of them, and the axis sigma was 4x
+  // its error with the photometer angles alone. Returns |log| of the sigma change (0: none).
+  double EstimateAngleNoise() {
+    if (!o_.use_lunar_angles || data_.angles.size() < 20) return 0.0;
+    double z2 = 0.0;
+    size_t count = 0;
+    for (const Readout& r : data_.angles) {
+      const Eigen::Matrix3d R = Track(IntervalAt(r.t_s)).RotationAt(r.t_s - cal_.clock[0]);
+      const LunarGeometryT<double> g = LunarSensorGeometry(data_.lunar_lambda_rad, cal_.lunar_mu[0],
+                                                           Eigen::Vector3d(R.transpose() * r.moon_NED));
+      const double z = WrapPi(g.angle_rad - r.angle_rad) / r.sigma_angle_rad;
+      if (!std::isfinite(z)) continue;
+      z2 += z * z;
+      ++count;
+    }
+    if (count < 20) return 0.0;
+    const double scale = std::sqrt(std::clamp(z2 / static_cast<double>(count), 1e-2, 1e2));
+    for (Readout& r : data_.angles) r.sigma_angle_rad *= scale;
+    angle_sigma_scale_ *= scale;
+    return std::abs(std::log(scale));
   }
 
   // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
@@ -264,25 +353,38 @@ class Stage {
   }
 
   // Node i+1 from node i integrated over interval i (forward), or node i-1 from node i
-  // integrated backward over interval i-1.
-  void ExtendForward(size_t i) {
-    const SpinTrack<double> track = Track(i);
-    NodeFromTrack(track, iv_[i].t1, nodes_[i + 1].q.data(), nodes_[i + 1].rate.data());
-    CheckNode(i + 1);
-  }
-  void CheckNode(size_t i) const {
-    for (int k = 0; k < 4; ++k)
-      if (!std::isfinite(nodes_[i].q[static_cast<size_t>(k)]) || !std::isfinite(nodes_[i].rate[static_cast<size_t>(k)]))
-        throw ComputationError("joint estimator (dynamic): the motion integrated to " + std::to_string(iv_[i].t0) +
-                               " s is not finite (the torque model diverged)");
-  }
+  // integrated backward over interval i-1. Where the torque model fitted so far diverges there
+  // (it is extrapolated to a lower, denser altitude: measured on 2 of 4 flights with a smaller
+  // process noise), the new node is the torque-free continuation instead, and the growth's
+  // solve fits the torque with the new interval's data.
+  void ExtendForward(size_t i) { Extend(*iv_[i].grid, i, i + 1, iv_[i].t1); }
   void ExtendBackward(size_t i) {
     const auto flow = [this](double t) { return Flow(t); };
     const SpinGrid back = SpinGrid::Make(iv_[i].t0, iv_[i - 1].t0, o_.dynamic_step_s, flow);
-    const Node& nd = nodes_[i];
-    const SpinTrack<double> track(back, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3], aero_.data());
-    NodeFromTrack(track, iv_[i - 1].t0, nodes_[i - 1].q.data(), nodes_[i - 1].rate.data());
-    CheckNode(i - 1);
+    Extend(back, i, i - 1, iv_[i - 1].t0);
+  }
+  void Extend(const SpinGrid& grid, size_t from, size_t to, double t_s) {
+    const Node& nd = nodes_[from];
+    const SpinState<double> s0 = SpinStateFromNode(nd.q.data(), nd.rate.data());
+    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], aero_.data()), t_s, nodes_[to].q.data(),
+                  nodes_[to].rate.data());
+    if (NodePlausible(to)) return;
+    const std::array<double, kSpinAeroSize> torque_free{-50.0, aero_[1], aero_[2]};  // kappa ~ 2e-22 kappa_0
+    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], torque_free.data()), t_s, nodes_[to].q.data(),
+                  nodes_[to].rate.data());
+    if (!NodePlausible(to))
+      throw ComputationError("joint estimator (dynamic): the motion integrated to " + std::to_string(t_s) +
+                             " s is not finite (from node " + std::to_string(from) + ": h " +
+                             std::to_string(nd.rate[0]) + " " + std::to_string(nd.rate[1]) + " " +
+                             std::to_string(nd.rate[2]) + ", n " + std::to_string(nd.rate[3]) + "; torque model " +
+                             std::to_string(aero_[0]) + " " + std::to_string(aero_[1]) + " " +
+                             std::to_string(aero_[2]) + ")");
+  }
+  // Finite, and a transverse angular momentum / I_t below kMaxH_rad_s.
+  bool NodePlausible(size_t i) const {
+    for (size_t k = 0; k < 4; ++k)
+      if (!std::isfinite(nodes_[i].q[k]) || !std::isfinite(nodes_[i].rate[k])) return false;
+    return Eigen::Vector3d(nodes_[i].rate[0], nodes_[i].rate[1], nodes_[i].rate[2]).norm() < kMaxH_rad_s;
   }
 
   FitData& data_;
@@ -293,7 +395,9 @@ class Stage {
   std::vector<Node> nodes_;
   std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0};
   CalibrationBlocks cal_;
-  std::vector<double> h_scale_;  // per join, the factor on the h process noise (AdaptProcessNoise)
+  std::vector<double> h_scale_;  // per join, the factor on the h process noise (EstimateProcessNoise)
+  double h_sigma_ = 1e-4;        // the h process noise [rad/s/sqrt(s)] (growth, then the option's)
+  double angle_sigma_scale_ = 1.0;  // on the photometer angles' sigmas (EstimateAngleNoise)
 };
 
 }  // namespace
@@ -343,6 +447,11 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     sc.join_hi = ahi - 1;
     return sc;
   };
+  // The growth with at least kGrowthHSigma of process noise: with less (1e-5) its local solves,
+  // which see few data at the window's ends, took the torque model to its bounds on 1 flight of 4
+  // and the integration diverged; the joins tighten to the option's value afterwards.
+  constexpr double kGrowthHSigma = 1e-4;
+  st.h_sigma_ = std::max(o.dynamic_h_sigma_rad_s_per_sqrt_s, kGrowthHSigma);
   st.Solve(active(stride), o.max_iterations);
   stage.Mark("dynamic_anchor");
   // ---- Outward growth. ----
@@ -374,14 +483,18 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   // ---- Everything free, first on the growth's subset of the samples, then on all of them; the
   // noise from the anchor's intervals; once more. ----
   stage.Mark("growth");
+  st.h_sigma_ = o.dynamic_h_sigma_rad_s_per_sqrt_s;
   Scope coarse = active(stride);
   coarse.cal_free = true;
   st.Solve(coarse, o.max_iterations);
   stage.Mark("coarse_solve");
-  for (int pass = 0; pass < 2; ++pass) {  // measured: 4 passes were no better than 2
-    if (!(st.AdaptProcessNoise() > 1.05)) break;
+  // The noise of the photometer angles and the process noise from the data, each pass solved again.
+  for (int pass = 0; pass < 3 && o.estimate_process_noise; ++pass) {
+    const double change = std::max(st.EstimateAngleNoise(), st.EstimateProcessNoise(coarse));
+    if (!(change > std::log(1.2))) break;
     st.Solve(coarse, o.max_iterations);
   }
+  sol->angle_sigma_scale = st.angle_sigma_scale_;
   stage.Mark("process_noise");
   Scope all = active(1);
   all.cal_free = true;
@@ -457,6 +570,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   sol->pieces.clear();
   sol->piece_magnetometer_rms_v.clear();
   sol->piece_covariance_inflation.clear();
+  sol->piece_process_noise_h.clear();
   sol->node_times_s.clear();
   std::vector<double> inflation(n, 1.0);
   for (size_t i = 0; i < n; ++i) {
@@ -465,6 +579,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     if (ratio.allFinite() && r.minCoeff() > 0.0) inflation[i] = std::max(1.0, ratio.squaredNorm() / 3.0);
     sol->piece_magnetometer_rms_v.push_back(r);
     sol->piece_covariance_inflation.push_back(inflation[i]);
+    sol->piece_process_noise_h.push_back(st.h_sigma_ * st.HScale(i));
     sol->node_times_s.push_back(st.iv_[i].t0);
     const SpinState<double> s = SpinStateFromNode(st.nodes_[i].q.data(), st.nodes_[i].rate.data());
     SegmentBlocks p;

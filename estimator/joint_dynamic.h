@@ -8,12 +8,17 @@
 //      (exact when kappa = 0); kappa starts at exp(0) (|v|/1 km/s)^2 at 50 km with a 7.2 km scale
 //      height (ASSUMED: an order of magnitude for a sounding rocket; the data move it);
 //   2. the anchor's nodes and the torque model solved with the calibration held;
-//   3. outward growth, one interval at a time on each side: the new node is the current end
-//      integrated over the new interval, then the last dynamic_grow_window intervals and the torque
-//      model are solved on every dynamic_grow_stride-th sample (the rest held); every few steps
-//      all active nodes together;
-//   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth) on
-//      all samples, SPARSE_NORMAL_CHOLESKY; the magnetometer noise re-estimated, solved again;
+//   3. outward growth, one interval at a time on each side, with at least 1e-4 rad/s/sqrt(s) of
+//      h process noise: the new node is the current end integrated over the new interval (the
+//      torque-free continuation where that diverges), then the last dynamic_grow_window
+//      intervals and the torque model (bounded at 5 prior sigmas) are solved on every
+//      dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes together;
+//      a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is rolled back;
+//   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
+//      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise; the h
+//      process noise per join estimated from the data by variance components (up to 3 passes,
+//      each solved again): it narrows where the model describes the motion, widens where a
+//      torque is missing; then all samples; the magnetometer noise re-estimated, solved again;
 //   5. covariance from J^T J (estimator/joint_data.h) and the axis sigma at each output epoch
 //      through the integration from its node (finite differences in the tangent space).
 #pragma once

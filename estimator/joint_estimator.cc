@@ -952,7 +952,8 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                   .Set("magnetometer_used", static_cast<long long>(sol.magnetometer_used))
                   .Set("magnetometer_rejected", static_cast<long long>(sol.magnetometer_rejected))
                   .Set("readouts_used", static_cast<long long>(sol.readouts_used))
-                  .Set("angles_used", static_cast<long long>(sol.angles_used)));
+                  .Set("angles_used", static_cast<long long>(sol.angles_used))
+                  .Set("photometer_angle_sigma_scale", sol.angle_sigma_scale));
   summary.Set("convergence", JsonValue::MakeObject()
                                  .Set("converged", sol.converged)
                                  .Set("termination", sol.termination)
@@ -967,8 +968,8 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
     const Eigen::Vector3d rms = k < sol.piece_magnetometer_rms_v.size()
                                     ? sol.piece_magnetometer_rms_v[k]
                                     : Eigen::Vector3d::Constant(NAN);
-    pieces.Push(JsonValue::MakeObject()
-                    .Set("t_s", JsonValue::NumberArray({p.t_begin_s, p.t_end_s}))
+    JsonValue piece = JsonValue::MakeObject();
+    piece.Set("t_s", JsonValue::NumberArray({p.t_begin_s, p.t_end_s}))
                     .Set("anchor", static_cast<int>(k) == sol.anchor_piece)
                     .Set("L_el_deg", RadToDeg(L.el_rad))
                     .Set("L_az_deg", RadToDeg(L.az_rad))
@@ -977,7 +978,10 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                     .Set("relative_spin_rate_deg_s", RadToDeg(p.motion[2]))
                     .Set("magnetometer_rms_v", JsonValue::NumberArray({rms(0), rms(1), rms(2)}))
                     .Set("covariance_inflation",
-                         k < sol.piece_covariance_inflation.size() ? sol.piece_covariance_inflation[k] : 1.0));
+                         k < sol.piece_covariance_inflation.size() ? sol.piece_covariance_inflation[k] : 1.0);
+    if (k < sol.piece_process_noise_h.size())
+      piece.Set("process_noise_h_rad_s_per_sqrt_s", sol.piece_process_noise_h[k]);
+    pieces.Push(std::move(piece));
   }
   summary.Set("pieces", std::move(pieces));
   // The torque-free anchor (the one piece of L.* and motion.*; with the dynamic model the pieces

@@ -88,8 +88,10 @@ struct JointOptions {
   double dynamic_node_s = 2.0;        ///< node spacing [s]
   double dynamic_step_s = 0.05;       ///< integration step [s]
   /// Process noise of the node joins: a torque the model lacks moves h = H / I_t by this random
-  /// walk [rad/s/sqrt(s)]; the spin rate by the second.
+  /// walk [rad/s/sqrt(s)]; the spin rate by the second. With estimate_process_noise the first
+  /// is only the start: each join's is then estimated from the data (variance components).
   double dynamic_h_sigma_rad_s_per_sqrt_s = 1e-4;
+  bool estimate_process_noise = true;
   double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;
   int dynamic_grow_window = 4;        ///< intervals solved at each growth step
   int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves
@@ -146,6 +148,13 @@ struct JointSolution {
   /// Per piece: the factor its covariance was scaled by for the attitude sigmas, the mean over
   /// axes of (piece RMS / anchor noise)^2, at least 1 [-].
   std::vector<double> piece_covariance_inflation;
+  /// The dynamic model: per interval, the process noise of h at its end join as estimated from
+  /// the data (EstimateProcessNoise in estimator/joint_dynamic.cc) [rad/s/sqrt(s)]; large where the
+  /// model lacks a torque. Empty for the torque-free pieces.
+  std::vector<double> piece_process_noise_h;
+  /// The factor the photometer-derived angles' stated sigmas were scaled by, estimated from their
+  /// residuals (the dynamic model; 1 otherwise) [-].
+  double angle_sigma_scale = 1.0;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;

@@ -31,6 +31,7 @@ struct ReprocessOptions {
   bool no_readouts = false, no_angles = false, no_lunar_angles = false;
   bool no_line_model = false;
   bool no_dynamics = false;
+  bool fixed_process_noise = false;
   JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
 };
 
@@ -54,6 +55,7 @@ int Run(const ReprocessOptions& o) {
   JointOptions jo = o.joint;
   jo.model_lowpassed_line = !o.no_line_model;
   jo.dynamics = !o.no_dynamics;
+  jo.estimate_process_noise = !o.fixed_process_noise;
   jo.t_begin_s = o.t_begin_s;
   jo.t_end_s = o.t_end_s;
   jo.use_readout_times = !o.no_readouts;
@@ -107,8 +109,11 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "joint: integration step of the dynamic model [s]")
       ->capture_default_str();
   cmd->add_option("--process-h", o->joint.dynamic_h_sigma_rad_s_per_sqrt_s,
-                  "joint: random walk of H / I_t at the nodes [rad/s/sqrt(s)] (a torque the model lacks)")
+                  "joint: random walk of H / I_t at the nodes [rad/s/sqrt(s)] (a torque the model lacks); "
+                  "the start of its estimate from the data, or the value with --fixed-process-noise")
       ->capture_default_str();
+  cmd->add_flag("--fixed-process-noise", o->fixed_process_noise,
+                "joint: keep --process-h at every join instead of estimating it from the data");
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
                   "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
       ->capture_default_str();

@@ -1,8 +1,11 @@
 // \brief End-to-end tests of the joint estimator on simulated flights (truth never fed in).
 #include "estimator/joint_estimator.h"
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <unistd.h>
 
@@ -149,6 +152,15 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   EXPECT_GT(ev.window.error_over_sigma, 0.3);
   EXPECT_LT(ev.window.error_over_sigma, 2.0);
   EXPECT_NEAR(std::exp(sol.aero[1]), 10.0 / 7.2, 0.2);  // 10 km / scale height
+  // The preset's motion is the model's (no torque it lacks): the process noise estimated from the
+  // data narrows from its start of 1e-4 rad/s/sqrt(s) on most joins, and the photometer angles fit
+  // better than their stated +-4 deg (measured on seed 1, whole window: 2e-6-1e-5, scale 0.18).
+  ASSERT_EQ(sol.piece_process_noise_h.size(), sol.pieces.size());
+  std::vector<double> h = sol.piece_process_noise_h;
+  std::nth_element(h.begin(), h.begin() + h.size() / 2, h.end());
+  EXPECT_LT(h[h.size() / 2], 0.3 * o.dynamic_h_sigma_rad_s_per_sqrt_s);
+  EXPECT_GT(sol.angle_sigma_scale, 0.02);
+  EXPECT_LT(sol.angle_sigma_scale, 0.8);
   // The torque-free pieces on the same window, for contrast.
   o.dynamics = false;
   const JointSolution pieces = SolveJoint(sim.bundle, o);
