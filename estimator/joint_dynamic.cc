@@ -521,14 +521,12 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   const auto t_cov = Clock::now();
   ceres::Problem final_problem;
   st.Build(all, &final_problem);
-  std::vector<double*> blocks;
+  std::vector<int> node_col;
+  const std::vector<double*> blocks = st.FreeBlocks(final_problem, &node_col);
   std::vector<std::string> names;
-  std::vector<int> node_col(n, 0);
   int col = 0;
   for (size_t i = 0; i < n; ++i) {
-    node_col[i] = col;
-    blocks.push_back(st.nodes_[i].q.data());
-    blocks.push_back(st.nodes_[i].rate.data());
+    if (node_col[i] < 0) throw ComputationError("joint estimator (dynamic): node " + std::to_string(i) + " not solved");
     const std::string p = "node" + std::to_string(i) + ".";
     for (const char* nm : {"q.tangent_1", "q.tangent_2", "q.tangent_3", "h_N_rad_s", "h_E_rad_s", "h_D_rad_s",
                            "spin_rate_rad_s"})
@@ -536,17 +534,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     col += 7;
   }
   const int aero_col = col;
-  blocks.push_back(st.aero_.data());
   for (const char* nm : {"aero.a0", "aero.a1", "aero.a2"}) names.push_back(nm);
-  col += 3;
-  const int cal_col = col;
-  blocks.push_back(st.cal_.bias.data());
-  blocks.push_back(st.cal_.induced.data());
-  const bool has_lunar = final_problem.HasParameterBlock(st.cal_.clock.data());
-  if (has_lunar) {
-    blocks.push_back(st.cal_.clock.data());
-    blocks.push_back(st.cal_.lunar_mu.data());
-  }
+  const int cal_col = col + 3;
   for (const std::string& nm : CalibrationNames()) names.push_back(nm);
   const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names,
                                                 &sol->observability);
