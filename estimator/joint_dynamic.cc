@@ -168,16 +168,8 @@ class Stage {
       }
     }
     if (sc.aero_free) {
-      const Eigen::Vector3d mean(0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0);
-      // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
-      const Eigen::Vector3d sigma(3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma);
-      p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(mean, sigma), nullptr, aero_.data());
-      // Bounds at 5 prior sigmas: a local solve with few data once took a1 to +6 sigma and a2 to
-      // -16 sigma, and the torque so extrapolated to a denser altitude sent h to 1e115 rad/s.
-      for (int k = 0; k < kSpinAeroSize; ++k) {
-        p->SetParameterLowerBound(aero_.data(), k, mean(k) - 5.0 * sigma(k));
-        p->SetParameterUpperBound(aero_.data(), k, mean(k) + 5.0 * sigma(k));
-      }
+      p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(AeroPriorMean(), AeroPriorSigma()), nullptr,
+                          aero_.data());
     } else {
       p->SetParameterBlockConstant(aero_.data());
     }
@@ -189,8 +181,15 @@ class Stage {
     }
   }
 
-  // One solve; when Ceres reports no usable solution, or one with an implausible node, the
-  // blocks are put back as they were.
+  Eigen::Vector3d AeroPriorMean() const { return {0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0}; }
+  // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
+  Eigen::Vector3d AeroPriorSigma() const { return {3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma}; }
+
+  // One solve; when Ceres reports no usable solution, one with an implausible node, or a torque
+  // model beyond 5 prior sigmas, the blocks are put back as they were. (A local solve with few
+  // data once took a1 to +6 sigma and a2 to -16 sigma, and the torque so extrapolated to a
+  // denser altitude sent h to 1e115 rad/s. Ceres bounds at 5 sigmas did the same job but made the
+  // whole run 1.5x slower, measured.)
   ceres::Solver::Summary Solve(const Scope& sc, int max_iterations) {
     const std::vector<Node> nodes = nodes_;
     const std::array<double, kSpinAeroSize> aero = aero_;
@@ -200,6 +199,8 @@ class Stage {
     ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
     bool plausible = Finite();
     for (size_t i = 0; i < nodes_.size() && plausible; ++i) plausible = NodePlausible(i);
+    const Eigen::Vector3d z = (Eigen::Vector3d(aero_[0], aero_[1], aero_[2]) - AeroPriorMean()).cwiseQuotient(AeroPriorSigma());
+    plausible = plausible && z.cwiseAbs().maxCoeff() <= 5.0;
     if (!r.IsSolutionUsable() || !plausible) {
       nodes_ = nodes;
       aero_ = aero;

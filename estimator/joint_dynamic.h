@@ -11,14 +11,16 @@
 //   3. outward growth, one interval at a time on each side, with at least 1e-4 rad/s/sqrt(s) of
 //      h process noise: the new node is the current end integrated over the new interval (the
 //      torque-free continuation where that diverges), then the last dynamic_grow_window
-//      intervals and the torque model (bounded at 5 prior sigmas) are solved on every
+//      intervals and the torque model are solved on every
 //      dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes together;
-//      a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is rolled back;
+//      a solve that is unusable, leaves an implausible node (|h| >= 50 rad/s) or a torque model
+//      beyond 5 prior sigmas is rolled back;
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
 //      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise; the h
-//      process noise per join estimated from the data by variance components (up to 3 passes,
-//      each solved again): it narrows where the model describes the motion, widens where a
-//      torque is missing; then all samples; the magnetometer noise re-estimated, solved again;
+//      process noise per join and the photometer angles' sigma estimated from the data by
+//      variance components (up to 3 passes, each solved again): the process noise narrows where
+//      the model describes the motion, widens where a torque is missing; then all samples; the
+//      magnetometer noise re-estimated robustly (median), samples beyond 5 sigmas out, solved again;
 //   5. covariance from J^T J (estimator/joint_data.h) and the axis sigma at each output epoch
 //      through the integration from its node (finite differences in the tangent space).
 #pragma once
