@@ -170,6 +170,14 @@ class Stage {
     if (sc.aero_free) {
       p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(AeroPriorMean(), AeroPriorSigma()), nullptr,
                           aero_.data());
+      // Bounds at 5 prior sigmas: a local solve with few data once took a1 to +6 sigma and a2 to
+      // -16 sigma, and the torque so extrapolated to a denser altitude sent h to 1e115 rad/s.
+      // (Rolling back a solve that ended beyond them instead was 1.5x faster but lost 1 flight of
+      // 10 with dropouts: 12.7 deg against 0.0057 deg with the bounds, measured.)
+      for (int k = 0; k < kSpinAeroSize; ++k) {
+        p->SetParameterLowerBound(aero_.data(), k, AeroPriorMean()(k) - 5.0 * AeroPriorSigma()(k));
+        p->SetParameterUpperBound(aero_.data(), k, AeroPriorMean()(k) + 5.0 * AeroPriorSigma()(k));
+      }
     } else {
       p->SetParameterBlockConstant(aero_.data());
     }
@@ -185,11 +193,8 @@ class Stage {
   // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
   Eigen::Vector3d AeroPriorSigma() const { return {3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma}; }
 
-  // One solve; when Ceres reports no usable solution, one with an implausible node, or a torque
-  // model beyond 5 prior sigmas, the blocks are put back as they were. (A local solve with few
-  // data once took a1 to +6 sigma and a2 to -16 sigma, and the torque so extrapolated to a
-  // denser altitude sent h to 1e115 rad/s. Ceres bounds at 5 sigmas did the same job but made the
-  // whole run 1.5x slower, measured.)
+  // One solve; when Ceres reports no usable solution, or one with an implausible node, the
+  // blocks are put back as they were.
   ceres::Solver::Summary Solve(const Scope& sc, int max_iterations) {
     const std::vector<Node> nodes = nodes_;
     const std::array<double, kSpinAeroSize> aero = aero_;
@@ -199,8 +204,6 @@ class Stage {
     ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
     bool plausible = Finite();
     for (size_t i = 0; i < nodes_.size() && plausible; ++i) plausible = NodePlausible(i);
-    const Eigen::Vector3d z = (Eigen::Vector3d(aero_[0], aero_[1], aero_[2]) - AeroPriorMean()).cwiseQuotient(AeroPriorSigma());
-    plausible = plausible && z.cwiseAbs().maxCoeff() <= 5.0;
     if (!r.IsSolutionUsable() || !plausible) {
       nodes_ = nodes;
       aero_ = aero;

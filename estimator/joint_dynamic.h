@@ -11,10 +11,10 @@
 //   3. outward growth, one interval at a time on each side, with at least 1e-4 rad/s/sqrt(s) of
 //      h process noise: the new node is the current end integrated over the new interval (the
 //      torque-free continuation where that diverges), then the last dynamic_grow_window
-//      intervals and the torque model are solved on every
-//      dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes together;
-//      a solve that is unusable, leaves an implausible node (|h| >= 50 rad/s) or a torque model
-//      beyond 5 prior sigmas is rolled back;
+//      intervals and the torque model (bounded at 5 prior sigmas in every solve) are solved on
+//      every dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes
+//      together; a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is
+//      rolled back;
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
 //      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise; the h
 //      process noise per join and the photometer angles' sigma estimated from the data by
