@@ -24,6 +24,9 @@ constexpr double kScaleHeightPrior_m = 7200.0;  // a1 prior mean = log(10 km / t
 // |h| = |H| / I_t above this is no rocket's motion (A09.209-1: 0.72 rad/s; 50 rad/s would be 8
 // turns of coning per second) [rad/s]: a node beyond it comes from a diverged solve or extension.
 constexpr double kMaxH_rad_s = 50.0;
+// The h process noise estimated from the data narrows to no less than this [rad/s/sqrt(s)]
+// (smaller ones make the solve stiff: 1e-7 took 3x as long as 1e-5).
+constexpr double kMinHSigma = 2e-6;
 
 
 struct Node {
@@ -247,7 +250,7 @@ class Stage {
   // r_k = 1 - j_k P j_k^T (P the covariance of all free blocks); over the joins within +-5 the
   // variance factor sum e^2 / sum r scales the join's variance (by at most 100 either way per
   // pass). Where the random walk is wider than the motion needs (a flight the model describes,
-  // whose true process noise is ~0) it narrows, to at least the option's floor (or its start); where the model lacks a
+  // whose true process noise is ~0) it narrows, to at least kMinHSigma; where the model lacks a
   // torque (a layered atmosphere) it widens, and the covariance with it. Returns the largest
   // |log| change of a join's sigma.
   double EstimateProcessNoise(const Scope& sc) {
@@ -293,7 +296,7 @@ class Stage {
       }
       if (!(sr > 1e-3) || !std::isfinite(se)) continue;
       const double factor = std::clamp(se / sr, 1e-2, 1e2);
-      h_scale_[i] = std::max(old[i] * std::sqrt(factor), std::min(o_.dynamic_h_sigma_floor_rad_s_per_sqrt_s, o_.dynamic_h_sigma_rad_s_per_sqrt_s) / h_sigma_);
+      h_scale_[i] = std::max(old[i] * std::sqrt(factor), kMinHSigma / h_sigma_);
       change = std::max(change, std::abs(std::log(h_scale_[i] / old[i])));
     }
     return change;
@@ -329,68 +332,28 @@ class Stage {
   Eigen::Vector3d MagRms(size_t lo, size_t hi, size_t stride = 1) const {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     size_t count = 0;
-    for (size_t i = lo; i < hi; ++i)
-      for (const auto& [j, e] : MagErrors(i, stride)) {
-        sum += e.cwiseAbs2();
-        ++count;
-      }
-    return (sum / static_cast<double>(std::max<size_t>(count, 1))).cwiseSqrt();
-  }
-
-  // The unweighted magnetometer error [V] of every stride-th used sample of interval i, with
-  // the sample's index in data_.mag.
-  std::vector<std::pair<size_t, Eigen::Vector3d>> MagErrors(size_t i, size_t stride = 1) const {
-    const Interval& v = iv_[i];
-    MagnetometerChainConstants c = data_.constants;
-    c.sigma.setOnes();
-    c.bias_t_ref_s = cal_.bias_t_ref_s;
-    c.motor_t_ref_s = cal_.motor_t_ref_s;
-    std::vector<MagnetometerResidualSample> samples;
-    std::vector<std::pair<size_t, Eigen::Vector3d>> out;
-    for (size_t j = v.mag_begin; j < v.mag_end; j += stride)
-      if (data_.mag[j].s.weight > 0.0) {
-        samples.push_back(data_.mag[j].s);
-        samples.back().weight = 1.0;
-        out.emplace_back(j, Eigen::Vector3d::Zero());
-      }
-    if (samples.empty()) return out;
-    const DynamicMagnetometerResidual f(v.grid, samples, c, cal_.motor);
-    std::vector<double> e(static_cast<size_t>(f.NumResiduals()));
-    const Node& nd = nodes_[i];
-    f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), e.data());
-    for (size_t k = 0; k < out.size(); ++k) out[k].second = Eigen::Vector3d(e[3 * k], e[3 * k + 1], e[3 * k + 2]);
-    return out;
-  }
-
-  // Per axis 1.4826 x the median |error| [V] of intervals [lo, hi): the noise sigma, unmoved by
-  // the spikes the preprocessing left (their energy made the RMS 3x the noise, measured with 1%
-  // spikes).
-  Eigen::Vector3d MagRobustSigma(size_t lo, size_t hi) const {
-    std::array<std::vector<double>, 3> a;
-    for (size_t i = lo; i < hi; ++i)
-      for (const auto& [j, e] : MagErrors(i))
-        for (int k = 0; k < 3; ++k) a[static_cast<size_t>(k)].push_back(std::abs(e(k)));
-    Eigen::Vector3d sigma = Eigen::Vector3d::Constant(NAN);
-    for (int k = 0; k < 3; ++k) {
-      std::vector<double>& v = a[static_cast<size_t>(k)];
-      if (v.size() < 10) continue;
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      sigma(k) = 1.4826 * v[v.size() / 2];
-    }
-    return sigma;
-  }
-
-  // Samples with an error beyond `limit` sigmas on any axis leave the fit (weight 0): spikes the
-  // preprocessing missed. Returns how many.
-  size_t RejectMagOutliers(const Eigen::Vector3d& sigma, double limit) {
-    size_t rejected = 0;
-    for (size_t i = 0; i < iv_.size(); ++i)
-      for (const auto& [j, e] : MagErrors(i))
-        if ((e.cwiseAbs().array() > limit * sigma.array()).any()) {
-          data_.mag[j].s.weight = 0.0;
-          ++rejected;
+    for (size_t i = lo; i < hi; ++i) {
+      const Interval& v = iv_[i];
+      MagnetometerChainConstants c = data_.constants;
+      c.sigma.setOnes();
+      c.bias_t_ref_s = cal_.bias_t_ref_s;
+      c.motor_t_ref_s = cal_.motor_t_ref_s;
+      std::vector<MagnetometerResidualSample> samples;
+      for (size_t j = v.mag_begin; j < v.mag_end; j += stride)
+        if (data_.mag[j].s.weight > 0.0) {
+          samples.push_back(data_.mag[j].s);
+          samples.back().weight = 1.0;
         }
-    return rejected;
+      if (samples.empty()) continue;
+      const DynamicMagnetometerResidual f(v.grid, samples, c, cal_.motor);
+      std::vector<double> e(static_cast<size_t>(f.NumResiduals()));
+      const Node& nd = nodes_[i];
+      f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), e.data());
+      for (size_t k = 0; k < samples.size(); ++k)
+        for (int j = 0; j < 3; ++j) sum(j) += e[3 * k + j] * e[3 * k + j];
+      count += samples.size();
+    }
+    return (sum / static_cast<double>(std::max<size_t>(count, 1))).cwiseSqrt();
   }
 
   // Node i+1 from node i integrated over interval i (forward), or node i-1 from node i
@@ -541,14 +504,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   all.cal_free = true;
   ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
   stage.Mark("all_samples_solve");
-  // The noise from the anchor's intervals, robustly; samples beyond 5 sigmas out (a Gaussian
-  // sample is there with probability ~1e-6).
   size_t an_lo = st.IntervalAt(anchor.t_begin_s), an_hi = st.IntervalAt(anchor.t_end_s - 1e-6) + 1;
-  Eigen::Vector3d robust = st.MagRobustSigma(an_lo, an_hi);
-  if (!robust.allFinite()) robust = st.MagRms(an_lo, an_hi);
-  data.constants.sigma = robust.cwiseMax(Eigen::Vector3d::Constant(1e-4));
-  const size_t outliers = st.RejectMagOutliers(data.constants.sigma, 5.0);
-  data.rejected += outliers;
+  data.constants.sigma = st.MagRms(an_lo, an_hi).cwiseMax(Eigen::Vector3d::Constant(1e-4));
   data.piece_sigma.assign(n, data.constants.sigma);
   std::vector<Eigen::Vector3d> rms(n);
   for (size_t i = 0; i < n; ++i) {

@@ -321,8 +321,6 @@ void JointOptions::Check() const {
   if (!(dynamic_step_s >= 1e-3 && dynamic_step_s <= 0.5)) fail("dynamic_step_s must be in [0.001, 0.5] s");
   if (!(dynamic_h_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_rad_s_per_sqrt_s)))
     fail("dynamic_h_sigma_rad_s_per_sqrt_s must be finite and > 0");
-  if (!(dynamic_h_sigma_floor_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_floor_rad_s_per_sqrt_s)))
-    fail("dynamic_h_sigma_floor_rad_s_per_sqrt_s must be finite and > 0");
   if (!(dynamic_n_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_n_sigma_rad_s_per_sqrt_s)))
     fail("dynamic_n_sigma_rad_s_per_sqrt_s must be finite and > 0");
   if (dynamic_grow_window < 1 || dynamic_grow_stride < 1) fail("dynamic_grow_window and _stride must be >= 1");

@@ -92,9 +92,6 @@ struct JointOptions {
   /// is only the start: each join's is then estimated from the data (variance components).
   double dynamic_h_sigma_rad_s_per_sqrt_s = 1e-4;
   bool estimate_process_noise = true;
-  /// The estimated h process noise narrows to no less than this, or the start if smaller
-  /// [rad/s/sqrt(s)] (smaller ones make the solve stiff: 1e-7 took 3x as long as 1e-5).
-  double dynamic_h_sigma_floor_rad_s_per_sqrt_s = 2e-6;
   double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;
   int dynamic_grow_window = 4;        ///< intervals solved at each growth step
   int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves

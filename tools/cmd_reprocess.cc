@@ -112,9 +112,6 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "joint: random walk of H / I_t at the nodes [rad/s/sqrt(s)] (a torque the model lacks); "
                   "the start of its estimate from the data, or the value with --fixed-process-noise")
       ->capture_default_str();
-  cmd->add_option("--process-h-floor", o->joint.dynamic_h_sigma_floor_rad_s_per_sqrt_s,
-                  "joint: the estimated random walk of H / I_t narrows to no less than this [rad/s/sqrt(s)]")
-      ->capture_default_str();
   cmd->add_flag("--fixed-process-noise", o->fixed_process_noise,
                 "joint: keep --process-h at every join instead of estimating it from the data");
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
