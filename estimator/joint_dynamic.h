@@ -20,7 +20,7 @@
 //      process noise per join and the photometer angles' sigma estimated from the data by
 //      variance components (up to 3 passes, each solved again): the process noise narrows where
 //      the model describes the motion, widens where a torque is missing; then all samples; the
-//      magnetometer noise re-estimated robustly (median), samples beyond 5 sigmas out, solved again;
+//      magnetometer noise re-estimated (RMS on the anchor), solved again;
 //   5. covariance from J^T J (estimator/joint_data.h) and the axis sigma at each output epoch
 //      through the integration from its node (finite differences in the tangent space).
 #pragma once
