@@ -89,7 +89,8 @@ struct JointOptions {
   double dynamic_step_s = 0.05;       ///< integration step [s]
   /// Process noise of the node joins: a torque the model lacks moves h = H / I_t by this random
   /// walk [rad/s/sqrt(s)]; the spin rate by the second. With estimate_process_noise the first
-  /// is only the start: each join's is then estimated from the data (variance components).
+  /// is only the start: each join's is then estimated from the data (variance components), and
+  /// so is the photometer angles' sigma scale.
   double dynamic_h_sigma_rad_s_per_sqrt_s = 1e-4;
   bool estimate_process_noise = true;
   double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;

@@ -113,7 +113,8 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "the start of its estimate from the data, or the value with --fixed-process-noise")
       ->capture_default_str();
   cmd->add_flag("--fixed-process-noise", o->fixed_process_noise,
-                "joint: keep --process-h at every join instead of estimating it from the data");
+                "joint: keep --process-h at every join (and the photometer angles' stated sigmas) instead of "
+                "estimating them from the data");
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
                   "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
       ->capture_default_str();
