@@ -205,9 +205,7 @@ class Stage {
     ceres::Problem p;
     Build(sc, &p);
     ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
-    bool plausible = Finite();
-    for (size_t i = 0; i < nodes_.size() && plausible; ++i) plausible = NodePlausible(i);
-    if (!r.IsSolutionUsable() || !plausible) {
+    if (!r.IsSolutionUsable() || !Plausible()) {
       nodes_ = nodes;
       aero_ = aero;
       cal_ = cal;
@@ -215,10 +213,10 @@ class Stage {
     return r;
   }
 
-  bool Finite() const {
-    for (const Node& nd : nodes_)
-      for (int k = 0; k < 4; ++k)
-        if (!std::isfinite(nd.q[static_cast<size_t>(k)]) || !std::isfinite(nd.rate[static_cast<size_t>(k)])) return false;
+  // Every node plausible (NodePlausible) and the torque model finite.
+  bool Plausible() const {
+    for (size_t i = 0; i < nodes_.size(); ++i)
+      if (!NodePlausible(i)) return false;
     for (double a : aero_)
       if (!std::isfinite(a)) return false;
     return true;
@@ -329,7 +327,7 @@ class Stage {
 
   // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
   // [lo, hi), through the residual functor.
-  Eigen::Vector3d MagRms(size_t lo, size_t hi, size_t stride = 1) const {
+  Eigen::Vector3d MagRms(size_t lo, size_t hi) const {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     size_t count = 0;
     for (size_t i = lo; i < hi; ++i) {
@@ -339,7 +337,7 @@ class Stage {
       c.bias_t_ref_s = cal_.bias_t_ref_s;
       c.motor_t_ref_s = cal_.motor_t_ref_s;
       std::vector<MagnetometerResidualSample> samples;
-      for (size_t j = v.mag_begin; j < v.mag_end; j += stride)
+      for (size_t j = v.mag_begin; j < v.mag_end; ++j)
         if (data_.mag[j].s.weight > 0.0) {
           samples.push_back(data_.mag[j].s);
           samples.back().weight = 1.0;
