@@ -216,6 +216,20 @@ void MakeDense(DenseCase* c, bool duplicate_column) {
   c->Af << G.leftCols(3), G.col(3), G.col(5), G.middleCols(6, 4);
 }
 
+// A full-rank problem of global Jacobian Af: the covariance is (Af^T Af)^-1 and the
+// observability (rank, condition, weakest directions) the dense reference's.
+void ExpectInverseAndReferenceObservability(const Eigen::MatrixXd& cov, const Observability& obs,
+                                            const Eigen::MatrixXd& Af, const std::vector<std::string>& names) {
+  const int n = static_cast<int>(Af.cols());
+  ASSERT_EQ(cov.rows(), n);
+  EXPECT_LT(RelativeCovarianceError(cov, (Af.transpose() * Af).inverse()), 1e-9);
+  const Reference ref = ReferenceFromJacobian(Af, names);
+  EXPECT_EQ(obs.tangent_size, n);
+  EXPECT_EQ(obs.rank, n);
+  EXPECT_NEAR(obs.condition, ref.condition, 1e-8 * ref.condition);
+  EXPECT_EQ(obs.weakest, ref.weakest);
+}
+
 TEST(TangentCovariance, DenseProblemGivesTheInverseOfAtAAndTheReferenceObservability) {
   DenseCase c;
   MakeDense(&c, false);
@@ -223,14 +237,7 @@ TEST(TangentCovariance, DenseProblemGivesTheInverseOfAtAAndTheReferenceObservabi
   Observability obs;
   const Eigen::MatrixXd cov =
       joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, c.constant_blocks, names, &obs);
-  const Eigen::MatrixXd expected = (c.Af.transpose() * c.Af).inverse();
-  ASSERT_EQ(cov.rows(), 9);
-  EXPECT_LT(RelativeCovarianceError(cov, expected), 1e-9);
-  const Reference ref = ReferenceFromJacobian(c.Af, names);
-  EXPECT_EQ(obs.tangent_size, 9);
-  EXPECT_EQ(obs.rank, 9);
-  EXPECT_NEAR(obs.condition, ref.condition, 1e-8 * ref.condition);
-  EXPECT_EQ(obs.weakest, ref.weakest);
+  ExpectInverseAndReferenceObservability(cov, obs, c.Af, names);
 }
 
 TEST(TangentCovariance, DuplicatedColumnGivesRankNMinusOneAndTheEigenPseudoInverse) {
@@ -289,15 +296,9 @@ TEST(TangentCovariance, SparseProblemGivesTheInverseOfAtAAndTheReferenceObservab
   const std::vector<std::string> names = ColumnNames(40);  // fewer than 47: "column i" past them
   Observability obs;
   const Eigen::MatrixXd cov = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, names, &obs);
-  const Eigen::MatrixXd expected = (c.Af.transpose() * c.Af).inverse();
   ASSERT_EQ(cov.rows(), 47);
-  EXPECT_LT(RelativeCovarianceError(cov, expected), 1e-9);
   EXPECT_LT((cov - cov.transpose()).cwiseAbs().maxCoeff(), 1e-12 * cov.cwiseAbs().maxCoeff());
-  const Reference ref = ReferenceFromJacobian(c.Af, names);
-  EXPECT_EQ(obs.tangent_size, 47);
-  EXPECT_EQ(obs.rank, 47);
-  EXPECT_NEAR(obs.condition, ref.condition, 1e-8 * ref.condition);
-  EXPECT_EQ(obs.weakest, ref.weakest);
+  ExpectInverseAndReferenceObservability(cov, obs, c.Af, names);
 }
 
 TEST(TangentCovariance, SparseDuplicatedColumnFallsBackToThePseudoInverse) {
