@@ -42,7 +42,8 @@ class StageClock {
 
 // One low-passed, decimated magnetometer sample ready for the residual.
 struct FitSample {
-  MagnetometerResidualSample s;
+  MagnetometerResidualSample s;  ///< s.measured: what the residuals compare with [V]
+  Eigen::Vector3d lowpassed_V = Eigen::Vector3d::Zero();  ///< the low-passed, decimated sample [V]
   double field_norm_mG = 0.0;
 };
 
@@ -66,6 +67,10 @@ struct FitData {
   double lunar_lambda_rad = kPi / 2;
   double readout_sigma_g = 1e-3;
   size_t rejected = 0;
+  /// The FIR low-pass the magnetometer samples went through (odd length, centred on the
+  /// sample; empty: none) on the raw samples spaced raw_dt_s [s].
+  std::vector<double> lowpass_kernel;
+  double raw_dt_s = 0.0;
 };
 
 /// Names of a torque-free piece's tangent columns in covariance order: L.tangent_1/2, then the

@@ -325,17 +325,23 @@ class Stage {
     return std::abs(std::log(scale));
   }
 
+  // The chain's constants with unit sigmas: its residuals are the errors [V].
+  MagnetometerChainConstants UnitConstants() const {
+    MagnetometerChainConstants c = data_.constants;
+    c.sigma.setOnes();
+    c.bias_t_ref_s = cal_.bias_t_ref_s;
+    c.motor_t_ref_s = cal_.motor_t_ref_s;
+    return c;
+  }
+
   // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
   // [lo, hi), through the residual functor.
   Eigen::Vector3d MagRms(size_t lo, size_t hi) const {
+    const MagnetometerChainConstants c = UnitConstants();
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     size_t count = 0;
     for (size_t i = lo; i < hi; ++i) {
       const Interval& v = iv_[i];
-      MagnetometerChainConstants c = data_.constants;
-      c.sigma.setOnes();
-      c.bias_t_ref_s = cal_.bias_t_ref_s;
-      c.motor_t_ref_s = cal_.motor_t_ref_s;
       std::vector<MagnetometerResidualSample> samples;
       for (size_t j = v.mag_begin; j < v.mag_end; ++j)
         if (data_.mag[j].s.weight > 0.0) {
@@ -352,6 +358,89 @@ class Stage {
       count += samples.size();
     }
     return (sum / static_cast<double>(std::max<size_t>(count, 1))).cwiseSqrt();
+  }
+
+  // The prediction [V] at the current blocks at times ts (ascending, within the window; those
+  // outside it get NaN), each on the track of the interval holding it.
+  std::vector<Eigen::Vector3d> Predict(const std::vector<double>& ts, const std::vector<Eigen::Vector3d>& field_NED_mG) const {
+    const MagnetometerChainConstants c = UnitConstants();
+    std::vector<Eigen::Vector3d> out(ts.size(), Eigen::Vector3d::Constant(NAN));
+    size_t k = 0;
+    while (k < ts.size() && ts[k] < iv_.front().t0) ++k;
+    while (k < ts.size() && ts[k] <= iv_.back().t1) {
+      const size_t i = IntervalAt(ts[k]);
+      const double end = i + 1 < iv_.size() ? iv_[i + 1].t0 : iv_.back().t1 + 1e-9;
+      std::vector<MagnetometerResidualSample> samples;
+      const size_t first = k;
+      for (; k < ts.size() && ts[k] < end; ++k) {
+        MagnetometerResidualSample s;
+        s.t_s = ts[k];
+        s.field_NED_mG = field_NED_mG[k];
+        samples.push_back(s);  // measured 0: the residual is the prediction
+      }
+      const DynamicMagnetometerResidual f(iv_[i].grid, samples, c, cal_.motor);
+      std::vector<double> e(static_cast<size_t>(f.NumResiduals()));
+      const Node& nd = nodes_[i];
+      f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), e.data());
+      for (size_t j = 0; j < samples.size(); ++j) out[first + j] = Eigen::Vector3d(e[3 * j], e[3 * j + 1], e[3 * j + 2]);
+    }
+    return out;
+  }
+
+  // The low-pass (data_.lowpass_kernel) took from the samples what lies above its cutoff, also
+  // the vendor curve's spin harmonics from about the 6th up (34 Hz at 0.175 s per turn), which
+  // the prediction at the sample time still holds: measured on the preset without its motor
+  // line, 0.0012 V RMS on each lateral channel against the filtered white noise's 0.0009 V,
+  // 40-56 Hz after the decimation, and none on the axial one. So each used sample compares
+  // with the prediction through the same filter: its measured value becomes the low-passed one
+  // plus p(t) - sum_k h_k p(t + k dt), p the prediction at the current blocks on the raw grid
+  // (held between solves: it moves with the harmonics' small amplitudes only). Samples whose
+  // filter support leaves the window or whose time is off the raw grid keep the low-passed
+  // value. Returns the number of samples corrected.
+  size_t LowpassPrediction() {
+    const std::vector<double>& h = data_.lowpass_kernel;
+    const double dt = data_.raw_dt_s;
+    if (h.size() < 3 || h.size() % 2 == 0 || !(dt > 0.0)) return 0;
+    const int half = static_cast<int>(h.size() / 2);
+    size_t corrected = 0;
+    for (size_t i = 0; i < iv_.size(); ++i) {
+      const Interval& v = iv_[i];
+      size_t j0 = v.mag_begin;
+      while (j0 < v.mag_end && data_.mag[j0].s.weight == 0.0) ++j0;
+      if (j0 >= v.mag_end) continue;
+      // The raw grid of this interval, anchored on its first used sample.
+      const double g0 = data_.mag[j0].s.t_s;
+      const int k_lo = static_cast<int>(std::floor((v.t0 - g0) / dt)) - half;
+      const int k_hi = static_cast<int>(std::ceil((v.t1 - g0) / dt)) + half;
+      std::vector<double> ts;
+      std::vector<Eigen::Vector3d> field;
+      size_t s = v.mag_begin > 0 ? v.mag_begin - 1 : 0;  // field: linear between the samples
+      for (int k = k_lo; k <= k_hi; ++k) {
+        const double t = g0 + k * dt;
+        while (s + 1 < data_.mag.size() && data_.mag[s + 1].s.t_s <= t) ++s;
+        const MagnetometerResidualSample& a = data_.mag[s].s;
+        const MagnetometerResidualSample& b = data_.mag[std::min(s + 1, data_.mag.size() - 1)].s;
+        const double u = b.t_s > a.t_s ? std::clamp((t - a.t_s) / (b.t_s - a.t_s), 0.0, 1.0) : 0.0;
+        ts.push_back(t);
+        field.push_back(a.field_NED_mG + u * (b.field_NED_mG - a.field_NED_mG));
+      }
+      const std::vector<Eigen::Vector3d> p = Predict(ts, field);
+      for (size_t j = v.mag_begin; j < v.mag_end; ++j) {
+        FitSample& fs = data_.mag[j];
+        fs.s.measured = fs.lowpassed_V;
+        if (fs.s.weight == 0.0) continue;
+        const double u = (fs.s.t_s - g0) / dt;
+        const long kc = std::lround(u) - k_lo;
+        if (std::abs(u - std::round(u)) > 1e-3 || kc - half < 0 || kc + half >= static_cast<long>(p.size())) continue;
+        Eigen::Vector3d filtered = Eigen::Vector3d::Zero();
+        for (int k = -half; k <= half; ++k) filtered += h[static_cast<size_t>(k + half)] * p[static_cast<size_t>(kc + k)];
+        const Eigen::Vector3d correction = p[static_cast<size_t>(kc)] - filtered;
+        if (!correction.allFinite()) continue;
+        fs.s.measured += correction;
+        ++corrected;
+      }
+    }
+    return corrected;
   }
 
   // Node i+1 from node i integrated over interval i (forward), or node i-1 from node i
@@ -489,6 +578,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   Scope coarse = active(stride);
   coarse.cal_free = true;
   st.Solve(coarse, o.max_iterations);
+  if (st.LowpassPrediction() > 0) st.Solve(coarse, o.max_iterations);
   stage.Mark("coarse_solve");
   // The noise of the photometer angles and the process noise from the data, each pass solved again.
   for (int pass = 0; pass < 3 && o.estimate_process_noise; ++pass) {
@@ -500,6 +590,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   stage.Mark("process_noise");
   Scope all = active(1);
   all.cal_free = true;
+  st.LowpassPrediction();
   ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
   stage.Mark("all_samples_solve");
   size_t an_lo = st.IntervalAt(anchor.t_begin_s), an_hi = st.IntervalAt(anchor.t_end_s - 1e-6) + 1;

@@ -442,6 +442,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     for (int c = 0; c < 3; ++c)
       for (int k = -half; k <= half; ++k) filtered(c) += kernel[k + half] * clean[c][i + k];
     fs.s.measured = filtered;
+    fs.lowpassed_V = filtered;
     fs.s.weight = (uniform && !near_bad) ? 1.0 : 0.0;
     if (fs.s.weight == 0.0) ++data.rejected;
     if (fs.s.weight > 0.0) {  // the band the low-pass removed, in mG through the curve's slope
@@ -462,6 +463,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     data.mag.push_back(fs);
   }
   if (data.mag.size() < 10 * kBatch) throw InputError("joint estimator: too few magnetometer samples in the window");
+  if (o.lowpass_prediction) {
+    data.lowpass_kernel = kernel;
+    data.raw_dt_s = dt;
+  }
   // The fast line (the motor) the low-pass removed after the vendor curve: its amplitude
   // sqrt(2) x RMS of the removed band [mG] (white noise there adds ~0.5 mG in quadrature, a few
   // percent of the report's 27-72 mG); the residual averages the curve over its phase.
@@ -1035,7 +1040,11 @@ std::string JointSolutionText(const JointSolution& s) {
     if (p.name.rfind("induced", 0) == 0 || p.name.rfind("bias.c1", 0) == 0 ||
         p.name.rfind("bias.c2", 0) == 0)
       continue;
-    std::snprintf(buf, sizeof buf, "  %-34s %14.6g  +- %.3g\n", p.name.c_str(), p.value, p.sigma);
+    if (std::isfinite(p.sigma))
+      std::snprintf(buf, sizeof buf, "  %-34s %14.6g  +- %.3g\n", p.name.c_str(), p.value, p.sigma);
+    else  // the dynamic stage's torque-free anchor: a starting point, not an estimate
+      std::snprintf(buf, sizeof buf, "  %-34s %14.6g  (torque-free start, no sigma)\n",
+                    p.name.c_str(), p.value);
     out << buf;
   }
   std::snprintf(buf, sizeof buf,

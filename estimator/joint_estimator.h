@@ -81,6 +81,10 @@ struct JointOptions {
   /// Model the fast line the low-pass removed (amplitude from the removed band): the vendor
   /// curve averaged over its phase (problems/magnetometer_residual.h). Off: the curve alone.
   bool model_lowpassed_line = true;
+  /// Dynamic model: compare the low-passed samples with the low-passed prediction (the
+  /// prediction on the raw sample grid through the same FIR), not the prediction at the sample
+  /// time, which still holds the vendor curve's spin harmonics above the cutoff.
+  bool lowpass_prediction = true;
   /// The dynamic model over the whole window (estimator/joint_dynamic.h): nodes every
   /// dynamic_node_s [s], the motion between them integrated under the aerodynamic restoring
   /// torque (models/spin_dynamics.h). Off: the torque-free pieces above.

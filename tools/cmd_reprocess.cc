@@ -30,6 +30,7 @@ struct ReprocessOptions {
   double t_begin_s = -1.0, t_end_s = -1.0;
   bool no_readouts = false, no_angles = false, no_lunar_angles = false;
   bool no_line_model = false;
+  bool no_lowpass_prediction = false;
   bool no_dynamics = false;
   bool fixed_process_noise = false;
   JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
@@ -54,6 +55,7 @@ int Run(const ReprocessOptions& o) {
   }
   JointOptions jo = o.joint;
   jo.model_lowpassed_line = !o.no_line_model;
+  jo.lowpass_prediction = !o.no_lowpass_prediction;
   jo.dynamics = !o.no_dynamics;
   jo.estimate_process_noise = !o.fixed_process_noise;
   jo.t_begin_s = o.t_begin_s;
@@ -101,6 +103,9 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
       ->capture_default_str();
   cmd->add_flag("--no-line-model", o->no_line_model,
                 "joint: do not model the low-passed motor line through the vendor curve");
+  cmd->add_flag("--no-lowpass-prediction", o->no_lowpass_prediction,
+                "joint: compare the low-passed samples with the prediction at the sample time instead of "
+                "the prediction through the same low-pass (dynamic model)");
   cmd->add_flag("--no-dynamics", o->no_dynamics,
                 "joint: torque-free pieces instead of the dynamic model (aero torque integrated)");
   cmd->add_option("--node-s", o->joint.dynamic_node_s, "joint: node spacing of the dynamic model [s]")

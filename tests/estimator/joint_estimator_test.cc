@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "estimator/evaluation.h"
+#include "estimator/signal.h"
 #include "estimator/simulator.h"
 #include "models/coning.h"
 #include "models/errors.h"
@@ -187,6 +188,36 @@ TEST(JointEstimator, SpikesUnderTheMotorLineAreFoundAndReplaced) {
   EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.006);
   const Evaluation ev = EvaluateAttitude(sim.bundle, sol.attitude);
   EXPECT_LT(ev.window.axis_rms_deg, 0.6);
+}
+
+TEST(JointEstimator, LowPassedSamplesMeetTheLowPassedPrediction) {
+  // White noise only (no motor line, quantisation or jitter): every channel's residual is then the
+  // noise through the low-pass, sigma x sqrt(sum h^2) = 0.002 V x 0.4526. The prediction at the
+  // sample time keeps the vendor curve's spin harmonics above the 35 Hz cutoff, which the filter
+  // took from the data: measured on seed 1, 85-115 s, lateral residuals 0.0015 V against the axial
+  // 0.0009 V; through the same filter all three are 0.0009 V.
+  SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
+  c.span = {70.0, 130.0};
+  c.photometers.enabled = false;
+  c.magnetometer.motor_enabled = false;
+  c.magnetometer.telemetry_bits = 0;
+  c.magnetometer.jitter_sigma_s = 0.0;
+  const SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
+  JointOptions o;
+  o.t_begin_s = 85.0;  // across the split at 90.2 s: the dynamic model
+  o.t_end_s = 115.0;
+  const std::vector<double> h = LowpassKernel(o.lowpass_cutoff_hz, 333.0, o.lowpass_half_taps);
+  double gain2 = 0.0;
+  for (double v : h) gain2 += v * v;
+  const double noise_V = c.magnetometer.noise_sigma_V * std::sqrt(gain2);
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  ASSERT_TRUE(sol.dynamic);
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(sol.magnetometer_rms_v(j) / noise_V, 1.0, 0.05) << "axis " << j;
+  o.lowpass_prediction = false;
+  const JointSolution at_sample_time = SolveJoint(sim.bundle, o);
+  EXPECT_NEAR(at_sample_time.magnetometer_rms_v(0) / noise_V, 1.0, 0.05);
+  EXPECT_GT(at_sample_time.magnetometer_rms_v(1) / noise_V, 1.3);
+  EXPECT_GT(at_sample_time.magnetometer_rms_v(2) / noise_V, 1.3);
 }
 
 TEST(JointEstimator, BadOptionsAreInputErrors) {
