@@ -67,6 +67,7 @@ struct FitData {
   double lunar_lambda_rad = kPi / 2;
   double readout_sigma_g = 1e-3;
   size_t rejected = 0;
+  size_t spikes = 0;  ///< spikes found in the raw channels and taken out (estimator/signal.h)
   /// The FIR low-pass the magnetometer samples went through (odd length, centred on the
   /// sample; empty: none) on the raw samples spaced raw_dt_s [s].
   std::vector<double> lowpass_kernel;

@@ -24,9 +24,16 @@ constexpr double kScaleHeightPrior_m = 7200.0;  // a1 prior mean = log(10 km / t
 // |h| = |H| / I_t above this is no rocket's motion (A09.209-1: 0.72 rad/s; 50 rad/s would be 8
 // turns of coning per second) [rad/s]: a node beyond it comes from a diverged solve or extension.
 constexpr double kMaxH_rad_s = 50.0;
-// The h process noise estimated from the data narrows to no less than this [rad/s/sqrt(s)]
-// (smaller ones make the solve stiff: 1e-7 took 3x as long as 1e-5).
-constexpr double kMinHSigma = 2e-6;
+// The h process noise estimated from the data narrows to no less than this [rad/s/sqrt(s)].
+// Measured on 6 clean preset flights with the passes run to convergence: 2e-6 left the axis
+// sigma 1.33x its error (the joins of the torque-free middle sat at the floor), 5e-7 1.25x with
+// 0.0017 deg RMS instead of 0.0020 in 15% more time; 2e-7 gave the same errors in 10% more
+// again (a stiffer solve).
+constexpr double kMinHSigma = 5e-7;
+// Passes of the noise estimation, each solved again, at most: from the option's 1e-4 the
+// estimate narrows about 6x per pass, so that 3 passes stopped short of the floor (axis sigma
+// 1.5x its error on the preset); 10 converge on every preset flight measured (7-8 used).
+constexpr int kMaxNoisePasses = 10;
 
 
 struct Node {
@@ -581,8 +588,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   if (st.LowpassPrediction() > 0) st.Solve(coarse, o.max_iterations);
   stage.Mark("coarse_solve");
   // The noise of the photometer angles and the process noise from the data, each pass solved again.
-  for (int pass = 0; pass < 3 && o.estimate_process_noise; ++pass) {
+  for (int pass = 0; pass < kMaxNoisePasses && o.estimate_process_noise; ++pass) {
     const double change = std::max(st.EstimateAngleNoise(), st.EstimateProcessNoise(coarse));
+    sol->noise_passes = pass + 1;
     if (!(change > std::log(1.2))) break;
     st.Solve(coarse, o.max_iterations);
   }
@@ -685,6 +693,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   for (double f : inflation) sol->pieces_consistent = sol->pieces_consistent && f <= o.misfit_limit * o.misfit_limit;
   sol->magnetometer_rms_v = st.MagRms(0, n);
   sol->magnetometer_rejected = data.rejected;
+  sol->magnetometer_spikes = data.spikes;
   sol->magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Attitude with the axis covariance through the integration from its node (node tangent

@@ -373,50 +373,39 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const size_t n = mag.size();
   std::vector<char> bad(n, 0);
   std::vector<std::vector<double>> clean(3);
-  // Spikes are found against a prediction from the two neighbours on each side that is exact for
-  // a linear trend plus a sinusoid at the motor line's frequency (the config's, else the report's
-  // ~50 Hz): y = v[i-2] - w1 (v[i-1] + v[i+1]) + w0 v[i] + v[i+2], w1 = 2 + 2c, w0 = 2 + 4c,
-  // c = cos(2 pi f dt), the product of the two annihilators (1 - 2z + z^2)(1 - 2c z + z^2). The
-  // motor line (up to 0.3 V at 6.7 samples per cycle) hides 0.5 V spikes from a median test; the
-  // 5.7 Hz spin leaves ~0.01 V here. A spike a at i gives y/w0 = a at i and 0.73 a, 0.23 a beside
-  // it: flagged where |y/w0| exceeds 8 robust sigmas (at least 0.02 V) and is a local maximum;
-  // the flagged value is replaced by the one that makes y = 0 (the median of the four
-  // neighbours when one of them is flagged too).
+  // Spikes (estimator/signal.h: DespikeChannel) against the prediction exact for a trend plus
+  // the motor line (the config's frequency, else the report's ~50 Hz): the line (up to 0.3 V at
+  // 6.7 samples per cycle) hides 0.5 V spikes from a median test; the 5.7 Hz spin leaves ~0.01 V
+  // in it. Limit: 8 robust sigmas, at least 0.02 V.
   double f_line_hz = 50.0;
   if (config.magnetometer.motor_interference && config.magnetometer.motor_interference->frequency_hz > 0.0)
     f_line_hz = config.magnetometer.motor_interference->frequency_hz;
-  const double c_line = std::cos(2.0 * kPi * f_line_hz * dt);
-  const double w1 = 2.0 + 2.0 * c_line, w0 = 2.0 + 4.0 * c_line;
-  const bool annihilate = std::abs(w0) > 0.5;
+  size_t spikes = 0;
+  std::vector<char> unexplained(n, 0);
   for (int c = 0; c < 3; ++c) {
     const std::vector<double>& v = *channels[c];
-    clean[c] = v;
-    std::vector<double> d(n, 0.0), med(n, 0.0);
-    for (size_t i = 2; i + 2 < n; ++i) {
-      med[i] = Median({v[i - 2], v[i - 1], v[i + 1], v[i + 2]});
-      d[i] = annihilate ? (v[i - 2] - w1 * (v[i - 1] + v[i + 1]) + w0 * v[i] + v[i + 2]) / w0
-                        : v[i] - med[i];
-    }
-    std::vector<double> absd;
-    for (size_t i = 2; i + 2 < n; i += 7) absd.push_back(std::abs(d[i]));
-    const double limit = std::max(8.0 * 1.4826 * Median(absd), 0.02);
-    std::vector<char> flagged(n, 0);
+    std::vector<char> invalid(n, 0);
     for (size_t i = 0; i < n; ++i) {
       bool out = false;
       curve.FieldFromVolts(v[i], &out);
-      const bool peak = i >= 3 && i + 3 < n && std::abs(d[i]) >= std::abs(d[i - 1]) &&
-                        std::abs(d[i]) >= std::abs(d[i + 1]);
-      if (out || (peak && std::abs(d[i]) > limit)) flagged[i] = bad[i] = 1;
+      invalid[i] = out ? 1 : 0;
     }
-    for (size_t i = 2; i + 2 < n; ++i) {
-      if (!flagged[i]) continue;
-      const bool neighbours_ok = !flagged[i - 2] && !flagged[i - 1] && !flagged[i + 1] && !flagged[i + 2];
-      clean[c][i] = neighbours_ok && annihilate
-                        ? -(v[i - 2] - w1 * (v[i - 1] + v[i + 1]) + v[i + 2]) / w0
-                        : med[i];
+    DespikedChannel dc = DespikeChannel(v, f_line_hz, dt, invalid, 0.02);
+    // A fitted spike leaves an error of about the noise: its neighbours keep their weight
+    // (rejecting the fit samples within +-2 of one lost 14% of them to 1% spikes per channel).
+    // An invalid value, replaced by its neighbours' median, rejects those within +-2; a cluster
+    // the spikes do not explain, left as it is, every sample whose low-pass reaches it.
+    for (size_t i = 0; i < n; ++i) {
+      bad[i] = bad[i] || invalid[i];
+      unexplained[i] = unexplained[i] || (dc.flagged[i] && !invalid[i]);
     }
+    spikes += dc.spikes;
+    clean[c] = std::move(dc.values);
   }
+  std::vector<size_t> unexplained_before(n + 1, 0);  // unexplained samples before each index
+  for (size_t i = 0; i < n; ++i) unexplained_before[i + 1] = unexplained_before[i] + (unexplained[i] ? 1 : 0);
   FitData data;
+  data.spikes = spikes;
   data.lunar_lambda_rad = config.instruments.lunar_sensor.lambda_rad;
   MagnetometerParams mp;
   mp.lambda_rad = {config.instruments.magnetometer_x.lambda_rad,
@@ -436,7 +425,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     fs.s.t_s = mag.t_s[i];
     // Uniform spacing across the kernel support (no dropout inside it) and no flagged neighbour.
     const bool uniform = std::abs(mag.t_s[i + half] - mag.t_s[i - half] - 2 * half * dt) < 0.5 * dt;
-    bool near_bad = false;
+    bool near_bad = unexplained_before[i + half + 1] != unexplained_before[i - half];
     for (size_t j = i - 2; j <= i + 2; ++j) near_bad = near_bad || bad[j];
     Eigen::Vector3d filtered = Eigen::Vector3d::Zero();
     for (int c = 0; c < 3; ++c)
@@ -822,6 +811,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   for (size_t k = 0; k < best.pieces.size(); ++k)
     sol.piece_magnetometer_rms_v.push_back(MagResidualRms(data, assign, best, static_cast<int>(k)));
   sol.magnetometer_rejected = data.rejected;
+  sol.magnetometer_spikes = data.spikes;
   sol.magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Covariance from J^T J in the tangent space (rank-aware). ----
@@ -956,6 +946,7 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                   .Set("angle_rms_deg", JsonValue::NumberOrNull(sol.angle_rms_deg))
                   .Set("magnetometer_used", static_cast<long long>(sol.magnetometer_used))
                   .Set("magnetometer_rejected", static_cast<long long>(sol.magnetometer_rejected))
+                  .Set("magnetometer_spikes_removed", static_cast<long long>(sol.magnetometer_spikes))
                   .Set("readouts_used", static_cast<long long>(sol.readouts_used))
                   .Set("angles_used", static_cast<long long>(sol.angles_used))
                   .Set("photometer_angle_sigma_scale", sol.angle_sigma_scale));
@@ -963,6 +954,7 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                                  .Set("converged", sol.converged)
                                  .Set("termination", sol.termination)
                                  .Set("iterations", sol.iterations)
+                                 .Set("noise_estimation_passes", sol.noise_passes)
                                  .Set("final_cost", sol.final_cost)
                                  .Set("hypothesis", sol.hypothesis)
                                  .Set("hypotheses_tried", sol.hypotheses_tried));
@@ -1048,10 +1040,10 @@ std::string JointSolutionText(const JointSolution& s) {
     out << buf;
   }
   std::snprintf(buf, sizeof buf,
-                "  residuals: magnetometer %.4f %.4f %.4f V (%zu samples, %zu rejected), readouts "
-                "%.3f deg out of plane (%zu), angles %.2f deg\n",
+                "  residuals: magnetometer %.4f %.4f %.4f V (%zu samples, %zu rejected, %zu raw spikes "
+                "removed), readouts %.3f deg out of plane (%zu), angles %.2f deg\n",
                 s.magnetometer_rms_v(0), s.magnetometer_rms_v(1), s.magnetometer_rms_v(2),
-                s.magnetometer_used, s.magnetometer_rejected, s.readout_rms_deg, s.readouts_used,
+                s.magnetometer_used, s.magnetometer_rejected, s.magnetometer_spikes, s.readout_rms_deg, s.readouts_used,
                 s.angle_rms_deg);
   out << buf;
   std::snprintf(buf, sizeof buf, "  observability: rank %d of %d, condition %.3g\n",

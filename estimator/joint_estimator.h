@@ -160,9 +160,12 @@ struct JointSolution {
   /// The factor the photometer-derived angles' stated sigmas were scaled by, estimated from their
   /// residuals (the dynamic model; 1 otherwise) [-].
   double angle_sigma_scale = 1.0;
+  /// Passes of the dynamic model's noise estimation (0: fixed process noise or torque-free).
+  int noise_passes = 0;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;
+  size_t magnetometer_spikes = 0;  ///< spikes taken out of the raw magnetometer channels
   /// The dynamic model (JointOptions::dynamics): node times [s] and the torque model a0..a2
   /// (models/spin_dynamics.h); pieces then hold one osculating coning per interval (phases 0).
   bool dynamic = false;

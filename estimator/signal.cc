@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Dense>
+
 #include "models/frames.h"
 
 namespace spinaxis {
@@ -31,6 +33,127 @@ double Percentile(std::vector<double> v, double p) {
   const size_t i = static_cast<size_t>(std::floor(pos));
   const size_t j = std::min(i + 1, v.size() - 1);
   return v[i] + (pos - static_cast<double>(i)) * (v[j] - v[i]);
+}
+
+namespace {
+
+double Median4(double a, double b, double c, double d) {
+  double v[4] = {a, b, c, d};
+  std::sort(v, v + 4);
+  return 0.5 * (v[1] + v[2]);
+}
+
+}  // namespace
+
+DespikedChannel DespikeChannel(const std::vector<double>& v, double line_hz, double dt_s,
+                               const std::vector<char>& invalid, double min_limit) {
+  constexpr double kRobustSigmas = 8.0;
+  constexpr size_t kMaxSpikesPerCluster = 3;
+  // Longer clusters are flagged without a fit (two single spikes 8 samples apart make one of 17).
+  constexpr size_t kMaxClusterPositions = 24;
+  const size_t n = v.size();
+  DespikedChannel out;
+  out.values = v;
+  out.flagged.assign(n, 0);
+  out.fitted.assign(n, 0);
+  for (size_t i = 0; i < n && i < invalid.size(); ++i) out.flagged[i] = invalid[i] ? 1 : 0;
+  if (n < 5) return out;
+  const double c = std::cos(2.0 * kPi * line_hz * dt_s);
+  const double w1 = 2.0 + 2.0 * c, w0 = 2.0 + 4.0 * c;
+  const bool annihilate = std::abs(w0) > 0.5;
+  std::vector<double> d(n, 0.0);
+  for (size_t i = 2; i + 2 < n; ++i)
+    d[i] = annihilate ? (v[i - 2] - w1 * (v[i - 1] + v[i + 1]) + w0 * v[i] + v[i + 2]) / w0
+                      : v[i] - Median4(v[i - 2], v[i - 1], v[i + 1], v[i + 2]);
+  std::vector<double> absd;
+  for (size_t i = 2; i + 2 < n; i += 7) absd.push_back(std::abs(d[i]));
+  const double limit = std::max(kRobustSigmas * 1.4826 * Percentile(absd, 0.5), min_limit);
+  if (annihilate) {
+    const double g[5] = {1.0 / w0, -w1 / w0, 1.0, -w1 / w0, 1.0 / w0};  // y at p-2..p+2 of a unit spike at p
+    size_t i = 2;
+    while (i + 2 < n) {
+      if (!(std::abs(d[i]) > limit)) {
+        ++i;
+        continue;
+      }
+      // The cluster: rows above the limit with gaps of at most 4 (a spike's reach on y).
+      size_t a = i, b = i;
+      for (size_t k = i + 1; k + 2 < n && k <= b + 4; ++k)
+        if (std::abs(d[k]) > limit) b = k;
+      i = b + 1;
+      const size_t p_lo = std::max<size_t>(a, 4) - 2, p_hi = std::min(b + 2, n - 3);
+      const size_t r_lo = std::max<size_t>(p_lo, 4) - 2, r_hi = std::min(p_hi + 2, n - 3);
+      const int rows = static_cast<int>(r_hi - r_lo + 1);
+      Eigen::VectorXd y(rows);
+      for (int r = 0; r < rows; ++r) y(r) = d[r_lo + static_cast<size_t>(r)];
+      auto column = [&](size_t p) {
+        Eigen::VectorXd col = Eigen::VectorXd::Zero(rows);
+        for (int k = -2; k <= 2; ++k) {
+          const long r = static_cast<long>(p) + k - static_cast<long>(r_lo);
+          if (r >= 0 && r < rows) col(r) = g[k + 2];
+        }
+        return col;
+      };
+      // The least-squares fit of spikes at `at`: amplitudes and the residual left on y.
+      auto fit = [&](const std::vector<size_t>& at, Eigen::VectorXd* amp, Eigen::VectorXd* residual) {
+        Eigen::MatrixXd G(rows, static_cast<int>(at.size()));
+        for (size_t k = 0; k < at.size(); ++k) G.col(static_cast<int>(k)) = column(at[k]);
+        *amp = G.colPivHouseholderQr().solve(y);
+        *residual = y - G * *amp;
+      };
+      // Every set of 1, 2, then 3 positions, the smallest residual of each size (two spikes one
+      // apart look like one spike between them plus more to a greedy choice). More spikes than
+      // that in one cluster are no longer spikes (a level shift needs 4 or more).
+      std::vector<size_t> chosen;
+      Eigen::VectorXd amp, residual = y;
+      const size_t m = p_hi - p_lo + 1;
+      for (size_t size = 1; m <= kMaxClusterPositions && size <= std::min(kMaxSpikesPerCluster, m) &&
+                            residual.cwiseAbs().maxCoeff() > limit;
+           ++size) {
+        std::vector<size_t> idx(size);
+        for (size_t k = 0; k < size; ++k) idx[k] = k;
+        double best_norm = INFINITY;
+        while (true) {
+          std::vector<size_t> at(size);
+          for (size_t k = 0; k < size; ++k) at[k] = p_lo + idx[k];
+          Eigen::VectorXd a_try, r_try;
+          fit(at, &a_try, &r_try);
+          if (r_try.squaredNorm() < best_norm) {
+            best_norm = r_try.squaredNorm();
+            chosen = at;
+            amp = a_try;
+            residual = r_try;
+          }
+          size_t k = size;  // the next combination of `size` of the m positions
+          while (k > 0 && idx[k - 1] == m - size + k - 1) --k;
+          if (k == 0) break;
+          ++idx[k - 1];
+          for (size_t j = k; j < size; ++j) idx[j] = idx[j - 1] + 1;
+        }
+      }
+      if (residual.cwiseAbs().maxCoeff() > limit) {  // not spikes: flag the cluster, change nothing
+        for (size_t p = p_lo; p <= p_hi; ++p) out.flagged[p] = 1;
+        continue;
+      }
+      for (size_t k = 0; k < chosen.size(); ++k) {
+        out.values[chosen[k]] = v[chosen[k]] - amp(static_cast<int>(k));
+        out.fitted[chosen[k]] = 1;
+        ++out.spikes;
+      }
+    }
+  } else {
+    for (size_t i = 3; i + 3 < n; ++i) {
+      const bool peak = std::abs(d[i]) >= std::abs(d[i - 1]) && std::abs(d[i]) >= std::abs(d[i + 1]);
+      if (!(peak && std::abs(d[i]) > limit)) continue;
+      out.values[i] = v[i] - d[i];
+      out.fitted[i] = 1;
+      ++out.spikes;
+    }
+  }
+  for (size_t i = 2; i + 2 < n && i < invalid.size(); ++i)
+    if (invalid[i] && !out.fitted[i])
+      out.values[i] = Median4(out.values[i - 2], out.values[i - 1], out.values[i + 1], out.values[i + 2]);
+  return out;
 }
 
 }  // namespace spinaxis

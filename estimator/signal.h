@@ -1,6 +1,7 @@
 // \brief Small signal-processing helpers shared by the estimator's pipelines.
 #pragma once
 
+#include <cstddef>
 #include <vector>
 
 namespace spinaxis {
@@ -11,5 +12,31 @@ std::vector<double> LowpassKernel(double cutoff_hz, double sample_rate_hz, int h
 
 /// The p-quantile (p in [0, 1]) of v, linear between order statistics; NaN when v is empty.
 double Percentile(std::vector<double> v, double p);
+
+/// One telemetry channel with its spikes (single-sample errors of any size and sign) removed.
+struct DespikedChannel {
+  std::vector<double> values;  ///< the series with each spike's fitted amplitude taken out
+  std::vector<char> fitted;    ///< 1 where a spike was found and its fitted amplitude taken out
+  std::vector<char> flagged;   ///< 1 at an invalid sample and in a cluster that spikes do not explain
+  size_t spikes = 0;           ///< spikes found and taken out
+};
+
+/// Spikes on a channel v sampled every dt_s [s] under a sinusoidal line near line_hz [Hz] (the
+/// motor), found against the prediction from the two neighbours on each side that is exact for a
+/// linear trend plus the line: y_i = (v[i-2] - w1 (v[i-1] + v[i+1]) + w0 v[i] + v[i+2]) / w0,
+/// w1 = 2 + 2c, w0 = 2 + 4c, c = cos(2 pi line_hz dt_s) (the product of the annihilators of a
+/// trend and of the line). A spike a at p gives a (1/w0, -w1/w0, 1, -w1/w0, 1/w0) on y at p-2..p+2,
+/// so two spikes two samples apart put their largest |y| on the good sample between them: each
+/// cluster of |y| above 8 robust sigmas (at least min_limit) is therefore fitted by least squares
+/// with spikes at every set of 1, then 2, then 3 of its positions, the best set of the smallest
+/// size that leaves no |y| above the limit taken; the fitted amplitudes are taken out of v. A
+/// cluster that 3 spikes do not explain (a level shift), or longer than 24 samples, is flagged
+/// whole and left.
+/// Invalid samples (invalid[i] != 0, e.g. beyond the vendor curve) are flagged and, unless a
+/// spike was fitted there, replaced by the median of their four neighbours. Where the line sits
+/// at a quarter of the sample rate (|w0| <= 0.5) the prediction is the median of the four
+/// neighbours and each local peak above the limit is one spike.
+DespikedChannel DespikeChannel(const std::vector<double>& v, double line_hz, double dt_s,
+                               const std::vector<char>& invalid, double min_limit);
 
 }  // namespace spinaxis

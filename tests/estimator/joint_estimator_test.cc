@@ -172,8 +172,9 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
 TEST(JointEstimator, SpikesUnderTheMotorLineAreFoundAndReplaced) {
   // 1% of the values spiked by +-0.5 V, under the preset's 50 Hz motor line (up to 0.3 V): a
   // median test does not see them (measured: 10 of ~600 found, residuals 0.022 V); the
-  // motor-line-annihilating prediction does. Bounds: measured 899 rejected fit samples and
-  // residuals <= 0.0038 V (clean 0.0011-0.0016 V) on seed 1, 130-190 s.
+  // motor-line-annihilating prediction does, and the fitted spikes are taken out (measured on
+  // seed 1, 140-170 s: the clean flight's residuals, 0.0011-0.0017 V; before the fit of spike
+  // pairs, 0.0038 V with the samples near a spike rejected).
   SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
   c.span = {120.0, 200.0};
   c.photometers.enabled = false;
@@ -184,8 +185,10 @@ TEST(JointEstimator, SpikesUnderTheMotorLineAreFoundAndReplaced) {
   o.t_begin_s = 140.0;
   o.t_end_s = 170.0;
   const JointSolution sol = SolveJoint(sim.bundle, o);
-  EXPECT_GT(sol.magnetometer_rejected, 200u);
-  EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.006);
+  // The spikes are found over the whole series, not only the window.
+  EXPECT_NEAR(static_cast<double>(sol.magnetometer_spikes) / static_cast<double>(sim.faults.spiked_values), 1.0, 0.03)
+      << sol.magnetometer_spikes << " found of " << sim.faults.spiked_values << "; residuals " << sol.magnetometer_rms_v.transpose();
+  EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.0022);
   const Evaluation ev = EvaluateAttitude(sim.bundle, sol.attitude);
   EXPECT_LT(ev.window.axis_rms_deg, 0.6);
 }
