@@ -364,24 +364,50 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
 
   // ---- Magnetometer preprocessing: validity, despiking, low-pass, decimation. ----
   const VendorCurve curve = VendorCurveFromConfig(config.magnetometer.vendor_calibration);
-  const std::vector<const std::vector<double>*> channels = {&mag.x_v, &mag.y_v, &mag.z_v};
   std::vector<double> dts;
   for (size_t i = 1; i < mag.size(); i += 97) dts.push_back(mag.t_s[i] - mag.t_s[i - 1]);
   const double dt = Median(dts);
+  double f_line_hz = 50.0;  // the motor line: the config's frequency, else the report's ~50 Hz
+  if (config.magnetometer.motor_interference && config.magnetometer.motor_interference->frequency_hz > 0.0)
+    f_line_hz = config.magnetometer.motor_interference->frequency_hz;
+  // Dropped rows (estimator/signal.h: FillGaps) filled from a local fit, so that a dropout no
+  // longer costs every sample whose low-pass reaches it (2% dropouts in runs of ~10 rows had
+  // rejected a third of the fit samples, now 14%); a fit sample within kNearFilled rows of a
+  // filled one is rejected (there the fill's error enters with the kernel's large central
+  // weights). Measured fill errors (seed 1 against the same flight without dropouts): 0.003,
+  // 0.003, 0.004 V RMS per axis on gaps of 1-4 rows, 0.003-0.007 V on 9-16 rows, up to 0.03 V on
+  // 17-40 rows; so gaps beyond kMaxFilledGap rows are only bridged, and every sample whose
+  // low-pass reaches one is rejected, as are those over times off one grid.
+  // The fit is made on the field through the vendor curve [mG], where the line is a sinusoid of
+  // constant amplitude: in volts the curve's slope modulates it at the spin rate, and the lateral
+  // channels' fits missed by 0.04 V (0.005 V on the axial one).
+  constexpr int kMaxFilledGap = 16, kNearFilled = 15;
+  std::vector<std::vector<double>> field_mG = {mag.x_v, mag.y_v, mag.z_v};
+  for (std::vector<double>& ch : field_mG)
+    for (double& v : ch) v = curve.FieldFromVolts(v);
+  GapFilledSeries grid = FillGaps(mag.t_s, field_mG, dt, f_line_hz, kMaxFilledGap, 5.0);
+  {
+    size_t i = 0;  // the present rows keep their volts; the filled ones go back through the curve
+    const std::vector<const std::vector<double>*> volts = {&mag.x_v, &mag.y_v, &mag.z_v};
+    for (size_t j = 0; j < grid.t_s.size(); ++j) {
+      const bool present = i < mag.size() && (!grid.on_grid || std::abs(mag.t_s[i] - grid.t_s[j]) < 0.25 * dt);
+      for (int c = 0; c < 3; ++c)
+        grid.values[c][j] = present ? (*volts[c])[i] : curve.VoltsFromField(grid.values[c][j]);
+      if (present) ++i;
+    }
+  }
+  const std::vector<double>& ts = grid.t_s;
+  const std::vector<const std::vector<double>*> channels = {&grid.values[0], &grid.values[1], &grid.values[2]};
   const int half = o.lowpass_half_taps;
   const std::vector<double> kernel = LowpassKernel(o.lowpass_cutoff_hz, 1.0 / dt, half);
-  const size_t n = mag.size();
+  const size_t n = ts.size();
   std::vector<char> bad(n, 0);
   std::vector<std::vector<double>> clean(3);
   // Spikes (estimator/signal.h: DespikeChannel) against the prediction exact for a trend plus
-  // the motor line (the config's frequency, else the report's ~50 Hz): the line (up to 0.3 V at
-  // 6.7 samples per cycle) hides 0.5 V spikes from a median test; the 5.7 Hz spin leaves ~0.01 V
-  // in it. Limit: 8 robust sigmas, at least 0.02 V.
-  double f_line_hz = 50.0;
-  if (config.magnetometer.motor_interference && config.magnetometer.motor_interference->frequency_hz > 0.0)
-    f_line_hz = config.magnetometer.motor_interference->frequency_hz;
+  // the motor line: the line (up to 0.3 V at 6.7 samples per cycle) hides 0.5 V spikes from a
+  // median test; the 5.7 Hz spin leaves ~0.01 V in it. Limit: 8 robust sigmas, at least 0.02 V.
   size_t spikes = 0;
-  std::vector<char> unexplained(n, 0);
+  std::vector<char> unexplained = grid.unfilled;
   for (int c = 0; c < 3; ++c) {
     const std::vector<double>& v = *channels[c];
     std::vector<char> invalid(n, 0);
@@ -402,8 +428,11 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     spikes += dc.spikes;
     clean[c] = std::move(dc.values);
   }
-  std::vector<size_t> unexplained_before(n + 1, 0);  // unexplained samples before each index
-  for (size_t i = 0; i < n; ++i) unexplained_before[i + 1] = unexplained_before[i] + (unexplained[i] ? 1 : 0);
+  std::vector<size_t> unexplained_before(n + 1, 0), filled_before(n + 1, 0);  // counts before each row
+  for (size_t i = 0; i < n; ++i) {
+    unexplained_before[i + 1] = unexplained_before[i] + (unexplained[i] ? 1 : 0);
+    filled_before[i + 1] = filled_before[i] + (grid.filled[i] ? 1 : 0);
+  }
   FitData data;
   data.spikes = spikes;
   data.lunar_lambda_rad = config.instruments.lunar_sensor.lambda_rad;
@@ -417,15 +446,17 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   auto curves = std::make_shared<std::array<VendorCurve, 3>>(std::array<VendorCurve, 3>{curve, curve, curve});
   data.constants.curves = curves;
   Eigen::Vector3d high_band_sum_mG2 = Eigen::Vector3d::Zero(), high_band_count = Eigen::Vector3d::Zero();
-  size_t first = static_cast<size_t>(std::lower_bound(mag.t_s.begin(), mag.t_s.end(), t0) - mag.t_s.begin());
-  first = std::max(first, static_cast<size_t>(std::max(half, 2)));  // the despike window is +-2
-  for (size_t i = first; i + std::max(half, 2) < n && mag.t_s[i] <= t1;
+  size_t first = static_cast<size_t>(std::lower_bound(ts.begin(), ts.end(), t0) - ts.begin());
+  first = std::max(first, static_cast<size_t>(std::max({half, kNearFilled, 2})));  // the despike window is +-2
+  for (size_t i = first; i + std::max({half, kNearFilled, 2}) < n && ts[i] <= t1;
        i += static_cast<size_t>(o.decimation)) {
     FitSample fs;
-    fs.s.t_s = mag.t_s[i];
-    // Uniform spacing across the kernel support (no dropout inside it) and no flagged neighbour.
-    const bool uniform = std::abs(mag.t_s[i + half] - mag.t_s[i - half] - 2 * half * dt) < 0.5 * dt;
-    bool near_bad = unexplained_before[i + half + 1] != unexplained_before[i - half];
+    fs.s.t_s = ts[i];
+    // Uniform spacing across the kernel support (no unfilled dropout inside it) and no flagged
+    // neighbour.
+    const bool uniform = std::abs(ts[i + half] - ts[i - half] - 2 * half * dt) < 0.5 * dt;
+    bool near_bad = unexplained_before[i + half + 1] != unexplained_before[i - half] ||
+                    filled_before[i + kNearFilled + 1] != filled_before[i - kNearFilled];
     for (size_t j = i - 2; j <= i + 2; ++j) near_bad = near_bad || bad[j];
     Eigen::Vector3d filtered = Eigen::Vector3d::Zero();
     for (int c = 0; c < 3; ++c)

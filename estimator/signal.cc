@@ -156,4 +156,174 @@ DespikedChannel DespikeChannel(const std::vector<double>& v, double line_hz, dou
   return out;
 }
 
+namespace {
+
+// The dominant frequency [Hz] of v on the present rows within +-span rows of [g0, g1), from its
+// crossings of the mean with hysteresis (+-0.3 sigma, so that the line does not add crossings);
+// 0 when fewer than 4 crossings (a slow channel).
+double CrossingFrequency(const std::vector<double>& t, const std::vector<double>& v, const std::vector<char>& present,
+                         size_t g0, size_t g1, size_t span) {
+  const size_t lo = g0 > span ? g0 - span : 0, hi = std::min(v.size(), g1 + span);
+  double sum = 0.0, sum2 = 0.0;
+  size_t count = 0;
+  for (size_t r = lo; r < hi; ++r)
+    if (present[r]) {
+      sum += v[r];
+      sum2 += v[r] * v[r];
+      ++count;
+    }
+  if (count < 20) return 0.0;
+  const double mean = sum / static_cast<double>(count);
+  const double sd = std::sqrt(std::max(sum2 / static_cast<double>(count) - mean * mean, 0.0));
+  int state = 0, crossings = 0;
+  double t_first = 0.0, t_last = 0.0;
+  for (size_t r = lo; r < hi; ++r) {
+    if (!present[r]) continue;
+    const double x = v[r] - mean;
+    const int s = x > 0.3 * sd ? 1 : (x < -0.3 * sd ? -1 : 0);
+    if (s == 0 || s == state) continue;
+    if (state != 0) {
+      if (crossings == 0) t_first = t[r];
+      t_last = t[r];
+      ++crossings;
+    }
+    state = s;
+  }
+  if (crossings < 4 || !(t_last > t_first)) return 0.0;
+  return 0.5 * static_cast<double>(crossings - 1) / (t_last - t_first);
+}
+
+}  // namespace
+
+GapFilledSeries FillGaps(const std::vector<double>& t_s, const std::vector<std::vector<double>>& channels,
+                         double dt_s, double line_hz, int max_gap, double outlier_limit) {
+  constexpr long kSide = 16, kMinSide = 8;
+  constexpr size_t kFrequencySpan = 160;  // rows each side for the spin frequency
+  GapFilledSeries out;
+  const size_t n = t_s.size();
+  auto as_given = [&] {
+    out.t_s = t_s;
+    out.values = channels;
+    out.filled.assign(n, 0);
+    out.unfilled.assign(n, 0);
+    out.on_grid = false;
+    return out;
+  };
+  if (n < 2 || !(dt_s > 0.0)) return as_given();
+  std::vector<long> k(n);
+  for (size_t i = 0; i < n; ++i) {
+    const double u = (t_s[i] - t_s[0]) / dt_s;
+    k[i] = std::lround(u);
+    if (!(std::abs(u - static_cast<double>(k[i])) <= 0.25) || (i > 0 && k[i] <= k[i - 1])) return as_given();
+  }
+  const size_t m = static_cast<size_t>(k.back()) + 1;
+  if (m > 2 * n) return as_given();  // more dropped than present: no grid worth filling
+  out.on_grid = true;
+  out.t_s.resize(m);
+  for (size_t j = 0; j < m; ++j) out.t_s[j] = t_s[0] + static_cast<double>(j) * dt_s;
+  std::vector<char> present(m, 0);
+  out.values.assign(channels.size(), std::vector<double>(m, NAN));
+  for (size_t i = 0; i < n; ++i) {
+    const size_t j = static_cast<size_t>(k[i]);
+    present[j] = 1;
+    out.t_s[j] = t_s[i];
+    for (size_t c = 0; c < channels.size(); ++c) out.values[c][j] = channels[c][i];
+  }
+  out.filled.assign(m, 0);
+  out.unfilled.assign(m, 0);
+  const double w_line = 2.0 * kPi * line_hz;
+  size_t j = 0;
+  while (j < m) {
+    if (present[j]) {
+      ++j;
+      continue;
+    }
+    const size_t g0 = j;
+    while (j < m && !present[j]) ++j;
+    const size_t g1 = j;  // the gap is [g0, g1); g0 > 0 and g1 < m (the ends are present)
+    std::vector<size_t> rows;
+    long left = 0, right = 0;
+    for (long r = static_cast<long>(g0) - 1; r >= 0 && r >= static_cast<long>(g0) - kSide; --r)
+      if (present[static_cast<size_t>(r)]) {
+        rows.push_back(static_cast<size_t>(r));
+        ++left;
+      }
+    for (size_t r = g1; r < m && r < g1 + kSide; ++r)
+      if (present[r]) {
+        rows.push_back(r);
+        ++right;
+      }
+    const double t_mid = 0.5 * (out.t_s[g0] + out.t_s[g1 - 1]);
+    for (size_t c = 0; c < channels.size(); ++c) {
+      std::vector<double>& v = out.values[c];
+      // Model: a cubic, the spin (when the channel has one) and the line, each sinusoid with a
+      // linearly varying amplitude.
+      const double w_spin = 2.0 * kPi * CrossingFrequency(out.t_s, v, present, g0, g1, kFrequencySpan);
+      const int terms = w_spin > 0.0 ? 12 : 8;
+      auto basis = [&](double t, double* b) {
+        const double tau = t - t_mid, u = tau / (kSide * dt_s);
+        b[0] = 1.0;
+        b[1] = u;
+        b[2] = u * u;
+        b[3] = u * u * u;
+        b[4] = std::cos(w_line * tau);
+        b[5] = std::sin(w_line * tau);
+        b[6] = u * b[4];
+        b[7] = u * b[5];
+        if (terms == 12) {
+          b[8] = std::cos(w_spin * tau);
+          b[9] = std::sin(w_spin * tau);
+          b[10] = u * b[8];
+          b[11] = u * b[9];
+        }
+      };
+      bool ok = static_cast<long>(g1 - g0) <= max_gap && left >= kMinSide && right >= kMinSide;
+      std::vector<size_t> use = rows;
+      Eigen::VectorXd coef;
+      for (int attempt = 0; ok && attempt < 4; ++attempt) {
+        if (static_cast<int>(use.size()) < terms + 8) {
+          ok = false;
+          break;
+        }
+        Eigen::MatrixXd A(static_cast<int>(use.size()), terms);
+        Eigen::VectorXd y(static_cast<int>(use.size()));
+        for (size_t r = 0; r < use.size(); ++r) {
+          double b[12];
+          basis(out.t_s[use[r]], b);
+          for (int q = 0; q < terms; ++q) A(static_cast<int>(r), q) = b[q];
+          y(static_cast<int>(r)) = v[use[r]];
+        }
+        coef = A.colPivHouseholderQr().solve(y);
+        const Eigen::VectorXd res = (y - A * coef).cwiseAbs();
+        int worst = 0;
+        if (!(res.maxCoeff(&worst) > outlier_limit)) break;
+        if (attempt == 3) ok = false;
+        use.erase(use.begin() + worst);
+      }
+      if (ok && coef.allFinite()) {
+        double b[12];
+        for (size_t r = g0; r < g1; ++r) {
+          basis(out.t_s[r], b);
+          v[r] = 0.0;
+          for (int q = 0; q < terms; ++q) v[r] += coef(q) * b[q];
+          out.filled[r] = 1;
+        }
+      } else {
+        for (size_t r = g0; r < g1; ++r) {
+          const double u = static_cast<double>(r - g0 + 1) / static_cast<double>(g1 - g0 + 1);
+          v[r] = v[g0 - 1] + u * (v[g1] - v[g0 - 1]);
+          out.unfilled[r] = 1;
+        }
+      }
+    }
+  }
+  for (size_t r = 0; r < m; ++r)
+    if (out.unfilled[r]) out.filled[r] = 0;  // a row any channel could only bridge is unfilled
+  for (size_t r = 0; r < m; ++r) {
+    if (out.filled[r] && (r == 0 || !out.filled[r - 1])) ++out.gaps_filled;
+    if (out.unfilled[r] && (r == 0 || !out.unfilled[r - 1])) ++out.gaps_bridged;
+  }
+  return out;
+}
+
 }  // namespace spinaxis

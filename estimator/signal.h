@@ -13,6 +13,29 @@ std::vector<double> LowpassKernel(double cutoff_hz, double sample_rate_hz, int h
 /// The p-quantile (p in [0, 1]) of v, linear between order statistics; NaN when v is empty.
 double Percentile(std::vector<double> v, double p);
 
+/// Telemetry channels on one uniform time grid, their dropped rows filled where they can be.
+struct GapFilledSeries {
+  std::vector<double> t_s;                  ///< every row of the grid [s] (the given times where present)
+  std::vector<std::vector<double>> values;  ///< per channel, on t_s
+  std::vector<char> filled;                 ///< 1 on a dropped row filled from the local fit
+  std::vector<char> unfilled;               ///< 1 on a dropped row only bridged linearly (too long a gap)
+  size_t gaps_filled = 0, gaps_bridged = 0;
+  bool on_grid = false;  ///< false: the times were not on one grid and are returned as given
+};
+
+/// The rows of channels (sampled at t_s, ascending) put on the grid t_s[0] + k dt_s, each gap of
+/// dropped rows of at most max_gap rows filled per channel from a least-squares fit to up to 16
+/// present rows on each side (at least 8 on each): a cubic in time, the line at line_hz [Hz] and
+/// the channel's own dominant frequency (the spin, from its mean crossings over +-160 rows; left
+/// out where it crosses fewer than 4 times), each sinusoid with a linearly varying amplitude (the
+/// line drifts by ~0.5 Hz). Fit the channels where the line is a sinusoid (the field, not the
+/// volts through a nonlinear curve). A fit row more than outlier_limit off (a spike) is dropped
+/// and the fit repeated, 3 times at most. Longer gaps, and gaps without enough rows around, are
+/// bridged linearly and marked unfilled (on every channel). Times off the grid by more than a
+/// quarter step, or not increasing, leave everything as given (on_grid false).
+GapFilledSeries FillGaps(const std::vector<double>& t_s, const std::vector<std::vector<double>>& channels,
+                         double dt_s, double line_hz, int max_gap, double outlier_limit);
+
 /// One telemetry channel with its spikes (single-sample errors of any size and sign) removed.
 struct DespikedChannel {
   std::vector<double> values;  ///< the series with each spike's fitted amplitude taken out

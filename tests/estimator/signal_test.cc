@@ -72,5 +72,60 @@ TEST(DespikeChannel, AStepIsNotASpikeAndInvalidSamplesAreReplaced) {
   for (size_t i = 1490; i < 1510; ++i) EXPECT_EQ(d.values[i], v[i]) << i;
 }
 
+// A lateral channel in the field domain [mG]: 300 mG of spin at 5.7 Hz, a 35 mG line 0.3 Hz off
+// the filler's 50 Hz, 0.5 mG of noise.
+std::vector<double> LateralField(const std::vector<double>& t, std::mt19937_64* rng) {
+  std::normal_distribution<double> noise(0.0, 0.5);
+  std::vector<double> v;
+  for (double ti : t)
+    v.push_back(20.0 + 300.0 * std::sin(2.0 * kPi * 5.7 * ti) + 35.0 * std::sin(2.0 * kPi * 50.3 * ti + 0.4) +
+                noise(*rng));
+  return v;
+}
+
+TEST(FillGaps, GapsUpTo16RowsAreFilledToAFewNoiseSigmasAndLongerOnesBridged) {
+  std::mt19937_64 rng(11);
+  std::vector<double> t_all;
+  for (int k = 0; k < 4000; ++k) t_all.push_back(10.0 + k * kDt);
+  const std::vector<double> truth = LateralField(t_all, &rng);
+  // Gaps of 1, 4, 10 and 16 rows (filled) and of 30 (bridged).
+  const std::vector<std::pair<int, int>> gaps = {{500, 1}, {1000, 4}, {1600, 10}, {2200, 16}, {3000, 30}};
+  std::vector<double> t, v;
+  for (int k = 0; k < 4000; ++k) {
+    bool dropped = false;
+    for (const auto& [g, len] : gaps) dropped = dropped || (k >= g && k < g + len);
+    if (dropped) continue;
+    t.push_back(t_all[static_cast<size_t>(k)]);
+    v.push_back(truth[static_cast<size_t>(k)]);
+  }
+  const GapFilledSeries f = FillGaps(t, {v}, kDt, kLineHz, 16, 5.0);
+  ASSERT_TRUE(f.on_grid);
+  ASSERT_EQ(f.t_s.size(), t_all.size());
+  EXPECT_EQ(f.gaps_filled, 4u);
+  EXPECT_EQ(f.gaps_bridged, 1u);
+  double worst = 0.0;
+  for (size_t k = 0; k < t_all.size(); ++k) {
+    EXPECT_NEAR(f.t_s[k], t_all[k], 1e-9);
+    const bool long_gap = k >= 3000 && k < 3030;
+    bool in_gap = false;
+    for (const auto& [g, len] : gaps) in_gap = in_gap || (k >= static_cast<size_t>(g) && k < static_cast<size_t>(g + len));
+    EXPECT_EQ(f.unfilled[k] != 0, long_gap) << k;
+    EXPECT_EQ(f.filled[k] != 0, in_gap && !long_gap) << k;
+    if (!in_gap) {
+      EXPECT_EQ(f.values[0][k], truth[k]) << k;
+    }
+    if (f.filled[k]) worst = std::max(worst, std::abs(f.values[0][k] - truth[k]));
+  }
+  // Measured: 2.2 mG at most, on the 16-row gap (the noise is 0.5 mG; a line across those 48 ms
+  // of a 300 mG spin would miss by ~100 mG).
+  EXPECT_LT(worst, 3.0);
+  // Times off the grid: returned as given.
+  std::vector<double> t_off = t;
+  t_off[100] += 0.4 * kDt;
+  const GapFilledSeries g = FillGaps(t_off, {v}, kDt, kLineHz, 16, 5.0);
+  EXPECT_FALSE(g.on_grid);
+  EXPECT_EQ(g.t_s.size(), t.size());
+}
+
 }  // namespace
 }  // namespace spinaxis
