@@ -584,8 +584,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   st.h_sigma_ = o.dynamic_h_sigma_rad_s_per_sqrt_s;
   Scope coarse = active(stride);
   coarse.cal_free = true;
+  st.LowpassPrediction();  // on the growth's track; again before the all-sample solve
   st.Solve(coarse, o.max_iterations);
-  if (st.LowpassPrediction() > 0) st.Solve(coarse, o.max_iterations);
   stage.Mark("coarse_solve");
   // The noise of the photometer angles and the process noise from the data, each pass solved again.
   for (int pass = 0; pass < kMaxNoisePasses && o.estimate_process_noise; ++pass) {
