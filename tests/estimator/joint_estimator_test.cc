@@ -223,6 +223,46 @@ TEST(JointEstimator, LowPassedSamplesMeetTheLowPassedPrediction) {
   EXPECT_GT(at_sample_time.magnetometer_rms_v(2) / noise_V, 1.3);
 }
 
+TEST(JointEstimator, DroppedRowsAreFilledAndALongGapOnlyCostsItsReach) {
+  // 2% of the magnetometer rows dropped in runs of ~10 (the bench's dropouts variant) and a
+  // 0.5 s telemetry loss at 100 s. The short gaps are filled from a local fit and cost the fit
+  // samples within 15 rows; the long one is bridged and costs every sample whose low-pass reaches
+  // it (0.5 s plus the kernel's +-100 rows of 30 s). Against the same flight without dropouts
+  // (a short window: the axis is known to ~0.3 deg only).
+  SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
+  c.span = {70.0, 130.0};
+  c.photometers.enabled = false;
+  const SimulationResult clean = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
+  c.faults.dropout_fraction = 0.02;
+  SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
+  MagnetometerSamples& mag = sim.bundle.magnetometer;
+  MagnetometerSamples kept;
+  for (size_t i = 0; i < mag.size(); ++i) {
+    if (mag.t_s[i] >= 100.0 && mag.t_s[i] < 100.5) continue;
+    kept.t_s.push_back(mag.t_s[i]);
+    kept.x_v.push_back(mag.x_v[i]);
+    kept.y_v.push_back(mag.y_v[i]);
+    kept.z_v.push_back(mag.z_v[i]);
+  }
+  mag = kept;
+  JointOptions o;
+  o.t_begin_s = 85.0;
+  o.t_end_s = 115.0;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  const JointSolution ref = SolveJoint(clean.bundle, o);
+  EXPECT_TRUE(sol.converged) << sol.termination;
+  const double total = static_cast<double>(sol.magnetometer_used + sol.magnetometer_rejected);
+  const double rejected = static_cast<double>(sol.magnetometer_rejected) / total;
+  const double rms = EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg;
+  const double rms_ref = EvaluateAttitude(clean.bundle, ref.attitude).window.axis_rms_deg;
+  // Measured: 16% rejected (33% before the filling), residuals within 0.6% of the clean flight's
+  // on each axis, axis RMS 0.28 deg against 0.32 deg.
+  EXPECT_GT(rejected, 0.04);
+  EXPECT_LT(rejected, 0.22);
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(sol.magnetometer_rms_v(j) / ref.magnetometer_rms_v(j), 1.0, 0.05) << j;
+  EXPECT_LT(rms, 1.5 * rms_ref);
+}
+
 TEST(JointEstimator, BadOptionsAreInputErrors) {
   JointOptions o;
   o.decimation = 0;
