@@ -47,8 +47,13 @@
 
 namespace spinaxis {
 
-/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-7), aero (8-10).
-using SpinNodeJet = ceres::Jet<double, 11>;
+/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-7), aero (8-10);
+/// slot 11 is padding, always 0: with an even number of slots Eigen vectorises the derivative
+/// arithmetic (perf on seed 1: 38% of a whole-window reprocessing is in it; the padded Jets made
+/// the reprocessing 4% faster with the same solution to the last bit). The lunar and defect
+/// costs' wider Jets are padded to even sizes too.
+constexpr int kSpinNodeSlots = 11;
+using SpinNodeJet = ceres::Jet<double, 12>;
 
 /// The motion of one interval integrated at the last parameter values asked for, in doubles and
 /// in SpinNodeJet, shared by the interval's costs: the solver evaluates every block at one point,
@@ -104,12 +109,12 @@ class SpinTrackCache {
   mutable std::array<double, 11> track_key_{}, jet_key_{};
 };
 
-/// A SpinNodeJet carried into a wider Jet (its 11 slots first, the rest zero).
+/// A SpinNodeJet carried into a wider Jet (its kSpinNodeSlots slots first, the rest zero).
 template <int N>
 ceres::Jet<double, N> LiftSpinNodeJet(const SpinNodeJet& x) {
-  static_assert(N >= 11);
+  static_assert(N >= kSpinNodeSlots);
   ceres::Jet<double, N> y(x.a);
-  y.v.template head<11>() = x.v;
+  y.v.template head<kSpinNodeSlots>() = x.v.template head<kSpinNodeSlots>();
   return y;
 }
 
@@ -235,10 +240,10 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       const Eigen::Matrix<J, 3, 3> R = track.RotationAt(J(s.t_s));
       const Eigen::Matrix<J, 3, 1> bJ = R.transpose() * s.field_NED_mG.template cast<J>();
       Eigen::Vector3d b;
-      Eigen::Matrix<double, 3, 11> db;
+      Eigen::Matrix<double, 3, kSpinNodeSlots> db;
       for (int k = 0; k < 3; ++k) {
         b(k) = bJ(k).a;
-        db.row(k) = bJ(k).v.transpose();
+        db.row(k) = bJ(k).v.template head<kSpinNodeSlots>().transpose();
       }
       const Eigen::Vector3d Ab = constants_.axes_B * b;
       const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
@@ -249,7 +254,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
         const size_t row = 3 * i + static_cast<size_t>(j);
         r[j] = k * (curve.VoltsFromField(m(j)) - s.measured(j));
         const double ks = k * curve.SlopeVoltsPerMg(m(j));
-        const Eigen::Matrix<double, 1, 11> dm = G.row(j) * db;
+        const Eigen::Matrix<double, 1, kSpinNodeSlots> dm = G.row(j) * db;
         if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = ks * dm(c);
         if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = ks * dm(4 + c);
         if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = ks * dm(8 + c);
@@ -403,7 +408,7 @@ class DynamicLunarCost final : public ceres::CostFunction {
         residuals[i] = model_.ItemResidual(items[i], track->RotationAt(items[i].t_stamp_s - p[3][0]), p[4][0]);
       return true;
     }
-    using J = ceres::Jet<double, 13>;  // SpinNodeJet's 11, clock (11), azimuth (12)
+    using J = ceres::Jet<double, 14>;  // SpinNodeJet's 11, clock (11), azimuth (12); 13 padding
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
     constexpr double kDt = 1e-5;
     const J mu(p[4][0], 12);
@@ -414,7 +419,7 @@ class DynamicLunarCost final : public ceres::CostFunction {
       Eigen::Matrix<J, 3, 3> R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) {
-          R(a, b) = LiftSpinNodeJet<13>(R11(a, b));
+          R(a, b) = LiftSpinNodeJet<14>(R11(a, b));
           R(a, b).v(11) = -dR_dt(a, b);  // t = t_stamp - clock
         }
       const J r = model_.ItemResidual(items[i], R, mu);
@@ -452,15 +457,15 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<7, kSpinNodeQSi
       model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][3], p[3], p[4], residuals);
       return true;
     }
-    using J = ceres::Jet<double, 19>;  // SpinNodeJet's 11, q_j (11-14), rate_j (15-18)
+    using J = ceres::Jet<double, 20>;  // SpinNodeJet's 11, q_j (11-14), rate_j (15-18); 19 padding
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> track = cache_->JetTrack(p[0], p[1], p[2]);
     const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = track->RotationAt(SpinNodeJet(t_end));
     const Eigen::Matrix<SpinNodeJet, 3, 1> h11 = track->StateAt(SpinNodeJet(t_end)).h;
     Eigen::Matrix<J, 3, 3> R;
     Eigen::Matrix<J, 3, 1> h;
     for (int a = 0; a < 3; ++a) {
-      h(a) = LiftSpinNodeJet<19>(h11(a));
-      for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<19>(R11(a, b));
+      h(a) = LiftSpinNodeJet<20>(h11(a));
+      for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<20>(R11(a, b));
     }
     J q_j[4], rate_j[4];
     for (int k = 0; k < 4; ++k) q_j[k] = J(p[3][k], 11 + k);
