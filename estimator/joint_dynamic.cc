@@ -32,7 +32,8 @@ constexpr double kMaxH_rad_s = 50.0;
 constexpr double kMinHSigma = 5e-7;
 // Passes of the noise estimation, each solved again, at most: from the option's 1e-4 the
 // estimate narrows about 6x per pass, so that 3 passes stopped short of the floor (axis sigma
-// 1.5x its error on the preset); 10 converge on every preset flight measured (7-8 used).
+// 1.5x its error on the preset). 20 clean preset flights used 7-10; seed 3 settles (no join
+// changing by 20%) after 13, with the axis errors and sigmas of the 10th pass to 4 digits.
 constexpr int kMaxNoisePasses = 10;
 
 
@@ -397,8 +398,8 @@ class Stage {
   // The low-pass (data_.lowpass_kernel) took from the samples what lies above its cutoff, also
   // the vendor curve's spin harmonics from about the 6th up (34 Hz at 0.175 s per turn), which
   // the prediction at the sample time still holds: measured on the preset without its motor
-  // line, 0.0012 V RMS on each lateral channel against the filtered white noise's 0.0009 V,
-  // 40-56 Hz after the decimation, and none on the axial one. So each used sample compares
+  // line, lateral residuals of 0.0015 V RMS against the filtered white noise's 0.0009 V, the
+  // excess at 30-56 Hz after the decimation, and none on the axial channel. So each used sample compares
   // with the prediction through the same filter: its measured value becomes the low-passed one
   // plus p(t) - sum_k h_k p(t + k dt), p the prediction at the current blocks on the raw grid
   // (held between solves: it moves with the harmonics' small amplitudes only). Samples whose

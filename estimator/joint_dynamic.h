@@ -18,7 +18,7 @@
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
 //      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise; the h
 //      process noise per join and the photometer angles' sigma estimated from the data by
-//      variance components (until they settle, at most 10 passes, each solved again): the process noise narrows where
+//      variance components (until no join changes by 20%, at most 10 passes, each solved again): the process noise narrows where
 //      the model describes the motion, widens where a torque is missing; then all samples; the
 //      magnetometer noise re-estimated (RMS on the anchor), solved again;
 //   5. covariance from J^T J (estimator/joint_data.h) and the axis sigma at each output epoch

@@ -379,8 +379,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   // 17-40 rows; so gaps beyond kMaxFilledGap rows are only bridged, and every sample whose
   // low-pass reaches one is rejected, as are those over times off one grid.
   // The fit is made on the field through the vendor curve [mG], where the line is a sinusoid of
-  // constant amplitude: in volts the curve's slope modulates it at the spin rate, and the lateral
-  // channels' fits missed by 0.04 V (0.005 V on the axial one).
+  // constant amplitude (in volts the curve's slope modulates it at the spin rate); without the
+  // spin in the fit's model the lateral channels' fills missed by 0.02-0.03 V RMS.
   constexpr int kMaxFilledGap = 16, kNearFilled = 15;
   std::vector<std::vector<double>> field_mG = {mag.x_v, mag.y_v, mag.z_v};
   for (std::vector<double>& ch : field_mG)
