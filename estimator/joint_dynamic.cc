@@ -148,8 +148,18 @@ class Stage {
         if (data_.mag[j].s.weight > 0.0) samples.push_back(data_.mag[j].s);
       Node& nd = nodes_[i];
       if (!samples.empty()) {
-        p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), nullptr, nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(),
-                            cal_.induced.data());
+        // A Cauchy loss on the interval's whole block, scale^2 = factor x its rows: an interval
+        // that fits at its noise keeps 1 / (1 + 1 / factor) of its weight (0.96 at 25); one whose
+        // residuals are several times their sigma (a motion the model lacks) pulls with a bounded
+        // force instead of dragging the calibration and the other intervals after it. Measured
+        // on configs/sim/a09_209_1_damping.yaml seed 1: without it the solve diverged (30 deg,
+        // residuals 0.12 V), with it 0.28 deg; clean seed 1 0.0017 deg either way.
+        ceres::LossFunction* loss =
+            o_.interval_loss_factor > 0.0
+                ? new ceres::CauchyLoss(std::sqrt(o_.interval_loss_factor * 3.0 * static_cast<double>(samples.size())))
+                : nullptr;
+        p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), loss, nd.q.data(),
+                            nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data());
         present[i] = 1;
       }
       std::vector<DynamicLunarItem> items = LunarItems(v);

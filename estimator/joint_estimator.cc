@@ -319,6 +319,7 @@ void JointOptions::Check() const {
   if (!(misfit_limit >= 1.0)) fail("misfit_limit must be >= 1");
   if (!(dynamic_node_s >= 0.2 && dynamic_node_s <= 60.0)) fail("dynamic_node_s must be in [0.2, 60] s");
   if (!(dynamic_step_s >= 1e-3 && dynamic_step_s <= 0.5)) fail("dynamic_step_s must be in [0.001, 0.5] s");
+  if (!(interval_loss_factor >= 0.0 && std::isfinite(interval_loss_factor))) fail("interval_loss_factor must be finite and >= 0");
   if (!(dynamic_h_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_rad_s_per_sqrt_s)))
     fail("dynamic_h_sigma_rad_s_per_sqrt_s must be finite and > 0");
   if (!(dynamic_n_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_n_sigma_rad_s_per_sqrt_s)))
@@ -1070,12 +1071,14 @@ std::string JointSolutionText(const JointSolution& s) {
                     p.name.c_str(), p.value);
     out << buf;
   }
+  char angles[64] = "no lunar angles";
+  if (std::isfinite(s.angle_rms_deg)) std::snprintf(angles, sizeof angles, "angles %.2f deg", s.angle_rms_deg);
   std::snprintf(buf, sizeof buf,
                 "  residuals: magnetometer %.4f %.4f %.4f V (%zu samples, %zu rejected, %zu raw spikes "
-                "removed), readouts %.3f deg out of plane (%zu), angles %.2f deg\n",
+                "removed), readouts %.3f deg out of plane (%zu), %s\n",
                 s.magnetometer_rms_v(0), s.magnetometer_rms_v(1), s.magnetometer_rms_v(2),
                 s.magnetometer_used, s.magnetometer_rejected, s.magnetometer_spikes, s.readout_rms_deg, s.readouts_used,
-                s.angle_rms_deg);
+                angles);
   out << buf;
   std::snprintf(buf, sizeof buf, "  observability: rank %d of %d, condition %.3g\n",
                 s.observability.rank, s.observability.tangent_size, s.observability.condition);

@@ -97,6 +97,9 @@ struct JointOptions {
   /// so is the photometer angles' sigma scale.
   double dynamic_h_sigma_rad_s_per_sqrt_s = 1e-4;
   bool estimate_process_noise = true;
+  /// Dynamic model: a Cauchy loss on each interval's magnetometer block with scale^2 = this x its
+  /// rows (0: none), so that an interval the model misfits grossly cannot drag the rest.
+  double interval_loss_factor = 25.0;
   double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;
   int dynamic_grow_window = 4;        ///< intervals solved at each growth step
   int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves

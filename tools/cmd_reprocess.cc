@@ -110,6 +110,9 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                 "joint: torque-free pieces instead of the dynamic model (aero torque integrated)");
   cmd->add_option("--node-s", o->joint.dynamic_node_s, "joint: node spacing of the dynamic model [s]")
       ->capture_default_str();
+  cmd->add_option("--interval-loss", o->joint.interval_loss_factor,
+                  "joint: Cauchy loss on each dynamic interval's magnetometer block, scale^2 = this x its rows (0: none)")
+      ->capture_default_str();
   cmd->add_option("--dynamic-step-s", o->joint.dynamic_step_s,
                   "joint: integration step of the dynamic model [s]")
       ->capture_default_str();

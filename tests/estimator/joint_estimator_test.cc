@@ -263,6 +263,22 @@ TEST(JointEstimator, DroppedRowsAreFilledAndALongGapOnlyCostsItsReach) {
   EXPECT_LT(rms, 1.5 * rms_ref);
 }
 
+TEST(JointEstimator, PitchDampingTheModelLacksDoesNotDragTheWholeFlight) {
+  // configs/sim/a09_209_1_damping.yaml: transverse aerodynamic damping, which the torque model
+  // lacks, changes the coning on ascent and descent. Without the Cauchy loss on each interval's
+  // magnetometer block the misfit there dragged the calibration and every interval after it:
+  // measured on seed 1, not converged, 30 deg RMS, residuals 0.12 V; with it 0.28 deg and
+  // residuals 0.0019-0.0036 V. The whole window (~30 s here): a shorter one fails either way
+  // (its anchor is too short).
+  const SimulationResult sim =
+      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1_damping.yaml", 1);
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_TRUE(sol.converged) << sol.termination;
+  EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.006);
+  EXPECT_LT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 1.0);
+}
+
 TEST(JointEstimator, BadOptionsAreInputErrors) {
   JointOptions o;
   o.decimation = 0;
@@ -279,6 +295,9 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   EXPECT_THROW(o.Check(), InputError);
   o = JointOptions();
   o.hypotheses_full = 0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.interval_loss_factor = -1.0;
   EXPECT_THROW(o.Check(), InputError);
 }
 
