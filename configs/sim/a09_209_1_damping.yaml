@@ -1,9 +1,9 @@
 # A09.209-1 with transverse aerodynamic (pitch) damping as the only motion the joint estimator
 # does not model: configs/sim/a09_209_1_mismatch.yaml without its inertia asymmetry and with the
-# preset's exponential atmosphere. A known failure, kept as a regression case (issue 5, session 5):
-# on seed 1 the dynamic model does not converge (30 deg axis RMS, magnetometer residuals 0.12 V)
-# and the torque-free pieces (--no-dynamics) reach 10 deg; the full mismatch flight, whose layered
-# atmosphere comes with the same damping, converges to 0.25 deg.
+# preset's exponential atmosphere. A regression case (issue 5, session 5): on seed 1 the dynamic
+# model did not converge (30 deg axis RMS, magnetometer residuals 0.12 V; the torque-free pieces,
+# --no-dynamics, 10 deg) until each interval's magnetometer block got a Cauchy loss
+# (--interval-loss, default 25): now 0.28 deg (test JointEstimator.PitchDamping...).
 # Schema: docs/simulation.md.
 #
 # Provenance: "report" = stated in the report (section / figure given); "ASSUMED" = not in the
