@@ -388,10 +388,12 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     for (double& v : ch) v = curve.FieldFromVolts(v);
   GapFilledSeries grid = FillGaps(mag.t_s, field_mG, dt, f_line_hz, kMaxFilledGap, 5.0);
   {
-    size_t i = 0;  // the present rows keep their volts; the filled ones go back through the curve
+    // The present rows (in order: neither filled nor bridged) keep their volts; the others go
+    // back through the curve.
+    size_t i = 0;
     const std::vector<const std::vector<double>*> volts = {&mag.x_v, &mag.y_v, &mag.z_v};
     for (size_t j = 0; j < grid.t_s.size(); ++j) {
-      const bool present = i < mag.size() && (!grid.on_grid || std::abs(mag.t_s[i] - grid.t_s[j]) < 0.25 * dt);
+      const bool present = !grid.filled[j] && !grid.unfilled[j];
       for (int c = 0; c < 3; ++c)
         grid.values[c][j] = present ? (*volts[c])[i] : curve.VoltsFromField(grid.values[c][j]);
       if (present) ++i;

@@ -19,6 +19,8 @@ struct GapFilledSeries {
   std::vector<std::vector<double>> values;  ///< per channel, on t_s
   std::vector<char> filled;                 ///< 1 on a dropped row filled from the local fit
   std::vector<char> unfilled;               ///< 1 on a dropped row only bridged linearly (too long a gap)
+                                            ///< (each dropped row is one of the two; the rest are the
+                                            ///< given rows, in order)
   size_t gaps_filled = 0, gaps_bridged = 0;
   bool on_grid = false;  ///< false: the times were not on one grid and are returned as given
 };
