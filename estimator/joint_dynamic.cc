@@ -68,7 +68,10 @@ class Stage {
     const Eigen::Vector3d v_NED = NedFromNeu<double>(st.velocity_N_mps);
     const double speed = v_NED.norm();
     SpinAeroSample s;
-    if (speed > 1e-6) s.v_hat_NED = v_NED / speed;
+    if (speed > 1e-6) {
+      s.v_hat_NED = v_NED / speed;
+      s.damping_factor = 1000.0 / speed;
+    }
     s.speed_factor = std::pow(speed / 1000.0, 2);
     s.x = (st.position.alt_m - kAltRef_m) / 10000.0;
     return s;
@@ -189,7 +192,7 @@ class Stage {
       }
     }
     if (sc.aero_free) {
-      p->AddResidualBlock(GaussianPrior<3>::CreateDiagonal(AeroPriorMean(), AeroPriorSigma()), nullptr,
+      p->AddResidualBlock(GaussianPrior<kSpinAeroSize>::CreateDiagonal(AeroPriorMean(), AeroPriorSigma()), nullptr,
                           aero_.data());
       // Bounds at 5 prior sigmas: a local solve with few data once took a1 to +6 sigma and a2 to
       // -16 sigma, and the torque so extrapolated to a denser altitude sent h to 1e115 rad/s.
@@ -210,9 +213,13 @@ class Stage {
     }
   }
 
-  Eigen::Vector3d AeroPriorMean() const { return {0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0}; }
-  // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude).
-  Eigen::Vector3d AeroPriorSigma() const { return {3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma}; }
+  using AeroVector = Eigen::Matrix<double, kSpinAeroSize, 1>;
+  AeroVector AeroPriorMean() const { return AeroVector(0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0, 0.0); }
+  // a0: kappa at 50 km and 1 km/s within ~e^+-3 of 1 1/s^2 (ASSUMED order of magnitude); a3:
+  // undamped within the prior sigma (JointOptions::aero_damping_prior_sigma_s).
+  AeroVector AeroPriorSigma() const {
+    return AeroVector(3.0, o_.aero_scale_prior_sigma, o_.aero_curvature_prior_sigma, o_.aero_damping_prior_sigma_s);
+  }
 
   // One solve; when Ceres reports no usable solution, or one with an implausible node, the
   // blocks are put back as they were.
@@ -478,7 +485,8 @@ class Stage {
     NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], aero_.data()), t_s, nodes_[to].q.data(),
                   nodes_[to].rate.data());
     if (NodePlausible(to)) return;
-    const std::array<double, kSpinAeroSize> torque_free{-50.0, aero_[1], aero_[2]};  // kappa ~ 2e-22 kappa_0
+    // kappa ~ 2e-22 kappa_0 (the damping scales with kappa)
+    const std::array<double, kSpinAeroSize> torque_free{-50.0, aero_[1], aero_[2], aero_[3]};
     NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], torque_free.data()), t_s, nodes_[to].q.data(),
                   nodes_[to].rate.data());
     if (!NodePlausible(to))
@@ -487,7 +495,7 @@ class Stage {
                              std::to_string(nd.rate[0]) + " " + std::to_string(nd.rate[1]) + " " +
                              std::to_string(nd.rate[2]) + ", n " + std::to_string(nd.rate[3]) + "; torque model " +
                              std::to_string(aero_[0]) + " " + std::to_string(aero_[1]) + " " +
-                             std::to_string(aero_[2]) + ")");
+                             std::to_string(aero_[2]) + " " + std::to_string(aero_[3]) + ")");
   }
   // Finite, and a transverse angular momentum / I_t below kMaxH_rad_s.
   bool NodePlausible(size_t i) const {
@@ -502,7 +510,7 @@ class Stage {
   const JointOptions& o_;
   std::vector<Interval> iv_;
   std::vector<Node> nodes_;
-  std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0};
+  std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0, 0.0};
   CalibrationBlocks cal_;
   std::vector<double> h_scale_;  // per join, the factor on the h process noise (EstimateProcessNoise)
   double h_sigma_ = 1e-4;        // the h process noise [rad/s/sqrt(s)] (growth, then the option's)
@@ -646,8 +654,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     col += 7;
   }
   const int aero_col = col;
-  for (const char* nm : {"aero.a0", "aero.a1", "aero.a2"}) names.push_back(nm);
-  const int cal_col = col + 3;
+  for (const char* nm : {"aero.a0", "aero.a1", "aero.a2", "aero.damping_s"}) names.push_back(nm);
+  static_assert(kSpinAeroSize == 4);
+  const int cal_col = col + kSpinAeroSize;
   for (const std::string& nm : CalibrationNames()) names.push_back(nm);
   const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names,
                                                 &sol->observability);
@@ -661,7 +670,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     for (int i = 0; i < 5; ++i)
       sol->parameters.push_back({PieceNames()[static_cast<size_t>(2 + i)], anchor.motion[static_cast<size_t>(i)], NAN});
   }
-  for (int i = 0; i < 3; ++i)
+  for (int i = 0; i < kSpinAeroSize; ++i)
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
@@ -708,7 +717,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   sol->magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Attitude with the axis covariance through the integration from its node (node tangent
-  // 7 + torque model 3, finite differences), scaled by its interval's inflation. ----
+  // 7 + torque model kSpinAeroSize, finite differences), scaled by its interval's inflation. ----
+  constexpr int kCols = 7 + kSpinAeroSize;
   const double step = 1.0 / o.output_rate_hz;
   const int n_out = static_cast<int>(std::floor((sol->t_end_s - sol->t_begin_s) / step + 1e-9)) + 1;
   sol->attitude.rows.clear();
@@ -717,7 +727,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   std::vector<SpinTrack<double>> tracks;
   std::vector<Node> perturbed_nodes;
   std::vector<std::array<double, kSpinAeroSize>> perturbed_aero;
-  Eigen::MatrixXd P(10, 10);
+  Eigen::Matrix<double, kCols, kCols> P;
   const double hstep = 1e-6;
   for (int k = 0; k < n_out; ++k) {
     const double t = sol->t_begin_s + k * step;
@@ -725,9 +735,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     if (i != current) {
       current = i;
       tracks.clear();
-      perturbed_nodes.assign(11, st.nodes_[i]);
-      perturbed_aero.assign(11, st.aero_);
-      for (int c = 0; c < 10; ++c) {
+      perturbed_nodes.assign(kCols + 1, st.nodes_[i]);
+      perturbed_aero.assign(kCols + 1, st.aero_);
+      for (int c = 0; c < kCols; ++c) {
         Node& nd = perturbed_nodes[static_cast<size_t>(c + 1)];
         if (c < 3) {
           double delta[3] = {c == 0 ? hstep : 0.0, c == 1 ? hstep : 0.0, c == 2 ? hstep : 0.0};
@@ -738,23 +748,23 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
           perturbed_aero[static_cast<size_t>(c + 1)][static_cast<size_t>(c - 7)] += hstep;
         }
       }
-      tracks.reserve(11);
-      for (int c = 0; c < 11; ++c) {
+      tracks.reserve(kCols + 1);
+      for (int c = 0; c <= kCols; ++c) {
         const Node& nd = perturbed_nodes[static_cast<size_t>(c)];
         tracks.emplace_back(*st.iv_[i].grid, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3],
                             perturbed_aero[static_cast<size_t>(c)].data());
       }
       std::vector<int> idx;
       for (int c = 0; c < 7; ++c) idx.push_back(node_col[i] + c);
-      for (int c = 0; c < 3; ++c) idx.push_back(aero_col + c);
-      for (int a = 0; a < 10; ++a)
-        for (int b = 0; b < 10; ++b) P(a, b) = cov(idx[static_cast<size_t>(a)], idx[static_cast<size_t>(b)]);
+      for (int c = 0; c < kSpinAeroSize; ++c) idx.push_back(aero_col + c);
+      for (int a = 0; a < kCols; ++a)
+        for (int b = 0; b < kCols; ++b) P(a, b) = cov(idx[static_cast<size_t>(a)], idx[static_cast<size_t>(b)]);
       P *= inflation[i];
     }
     const Eigen::Matrix3d R = tracks[0].RotationAt(t);
     const ElAz ref = ElAzFromN(AxisN(R));
-    Eigen::Matrix<double, 2, 10> J;
-    for (int c = 0; c < 10; ++c)
+    Eigen::Matrix<double, 2, kCols> J;
+    for (int c = 0; c < kCols; ++c)
       J.col(c) = AxisTangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t)), ref) / hstep;
     sol->attitude.rows.push_back(AttitudeRowWithAxisCovariance(t, R, J * P * J.transpose()));
   }

@@ -325,7 +325,7 @@ void JointOptions::Check() const {
   if (!(dynamic_n_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_n_sigma_rad_s_per_sqrt_s)))
     fail("dynamic_n_sigma_rad_s_per_sqrt_s must be finite and > 0");
   if (dynamic_grow_window < 1 || dynamic_grow_stride < 1) fail("dynamic_grow_window and _stride must be >= 1");
-  if (!(aero_scale_prior_sigma > 0.0) || !(aero_curvature_prior_sigma > 0.0))
+  if (!(aero_scale_prior_sigma > 0.0) || !(aero_curvature_prior_sigma > 0.0) || !(aero_damping_prior_sigma_s > 0.0))
     fail("the aero prior sigmas must be > 0");
   if (!(anchor_trim_factor == 0.0 || anchor_trim_factor >= 1.0))
     fail("anchor_trim_factor must be 0 (off) or >= 1");
@@ -955,8 +955,8 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
   summary.Set("method", "joint")
       .Set("model", sol.dynamic
                         ? "dynamic: nodes every dynamic_node_s, the motion between them integrated under "
-                          "the aerodynamic restoring torque (models/spin_dynamics.h), aero.a0-a2 its "
-                          "atmosphere; pieces[] the osculating coning of each node (phases 0); L.* and "
+                          "the aerodynamic restoring torque and pitch damping (models/spin_dynamics.h), "
+                          "aero.a0-a2 its atmosphere, aero.damping_s the damping; pieces[] the osculating coning of each node (phases 0); L.* and "
                           "motion.* the torque-free anchor it started from; shared calibration"
                         : "torque-free coning pieces (models/coning.h): the anchor segment one piece, "
                           "drifting segments pieces tied by continuity and a random-walk prior; shared "

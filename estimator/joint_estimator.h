@@ -43,6 +43,7 @@
 
 #include "estimator/bundle.h"
 #include "estimator/json.h"
+#include "models/spin_dynamics.h"
 #include "problems/joint_parameters.h"
 
 namespace spinaxis {
@@ -105,6 +106,10 @@ struct JointOptions {
   int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves
   double aero_scale_prior_sigma = 0.5;      ///< prior sigma of a1 about log(10 km / 7.2 km) [-]
   double aero_curvature_prior_sigma = 0.3;  ///< prior sigma of a2 about 0 [1 / 10 km]
+  /// Prior sigma of the pitch damping a3 about 0 [s] (models/spin_dynamics.h: the damping moment
+  /// per transverse rate over the restoring moment per radian at 1 km/s; a slender rocket's
+  /// C_mq / C_m_alpha of 10-100 with a 0.36 m reference length gives 0.002-0.02 s).
+  double aero_damping_prior_sigma_s = 0.03;
   int max_iterations = 60;       ///< Levenberg-Marquardt iterations per solve
   double clock_prior_sigma_s = 0.001;      ///< prior sigma of the lunar clock offset [s]
   double lunar_mu_prior_sigma_deg = 0.25;  ///< prior sigma of the lunar sensor azimuth [deg]
@@ -169,11 +174,11 @@ struct JointSolution {
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;
   size_t magnetometer_spikes = 0;  ///< spikes taken out of the raw magnetometer channels
-  /// The dynamic model (JointOptions::dynamics): node times [s] and the torque model a0..a2
+  /// The dynamic model (JointOptions::dynamics): node times [s] and the torque model a0..a3
   /// (models/spin_dynamics.h); pieces then hold one osculating coning per interval (phases 0).
   bool dynamic = false;
   std::vector<double> node_times_s;
-  std::array<double, 3> aero{};
+  std::array<double, kSpinAeroSize> aero{};
   double t_begin_s = 0.0, t_end_s = 0.0;
   double seconds_total = 0.0, seconds_solve = 0.0, seconds_covariance = 0.0;
   /// Wall time of each stage in order [s] (summary.json timing_s.stages), e.g. "preprocess",

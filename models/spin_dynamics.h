@@ -8,6 +8,8 @@
 //   de/dt = h x e                              (e x h = -de/dt since de/dt is normal to e)
 //   dh/dt = kappa(t) (e x v_hat(t))            restoring torque / I_t (models/aero_torque.h's
 //                                              k q (e_x x v_hat), here in NED components)
+//           - kappa(t) delta(t) (h - e (e . h))  pitch damping / I_t: against the transverse
+//                                              body rate, which is h's part normal to e
 //   dn/dt = 0                                  (the restoring torque is normal to e; no roll torque)
 // The roll is measured from a non-rolling transverse reference y (unit, normal to e), carried by
 // the axis's own transverse rotation Omega = e x de/dt (no component along e):
@@ -26,8 +28,11 @@
 // exponentially with height (a2 = 0: one scale height, exp(a1) = 10 km / H). The density thus
 // falls monotonically however the three are fitted (a quadratic in x, tried first, turned the
 // torque back up above 150 km on a layered atmosphere and the integration diverged). kappa > 0: a
-// statically stable rocket. The trajectory enters only through SpinAeroSample, tabulated at every
-// half step of a SpinGrid.
+// statically stable rocket. Pitch damping: delta(t) = a3 (1000 m/s / |v|) [s], the ratio of the
+// damping moment per transverse rate to the restoring moment per radian, in the standard
+// aerodynamic form C_mq (q S l) (l / 2|v|) against C_m_alpha (q S l): a3 = (C_mq / C_m_alpha)
+// (l / 2) / (1000 m/s). Its decay rate of the transverse rate is kappa delta; a3 = 0: undamped.
+// The trajectory enters only through SpinAeroSample, tabulated at every half step of a SpinGrid.
 //
 // Integration: classical RK4 on (e, y, h) with the fixed step of a SpinGrid (signed: backward
 // grids integrate backward), e and y re-orthonormalised after every step; between grid points the
@@ -52,7 +57,7 @@
 
 namespace spinaxis {
 
-inline constexpr int kSpinAeroSize = 3;     ///< a0, a1, a2 of kappa (file comment)
+inline constexpr int kSpinAeroSize = 4;     ///< a0, a1, a2 of kappa, a3 of delta (file comment)
 inline constexpr int kSpinNodeQSize = 4;    ///< q_NED_B, Eigen order [x, y, z, w]
 inline constexpr int kSpinNodeRateSize = 4; ///< h_NED [rad/s] (3), n [rad/s]
 
@@ -61,6 +66,7 @@ struct SpinAeroSample {
   Eigen::Vector3d v_hat_NED = Eigen::Vector3d::UnitX();  ///< velocity direction, NED, unit
   double speed_factor = 0.0;  ///< (|v| / 1000 m/s)^2 [-]
   double x = 0.0;             ///< (altitude - alt_ref) / 10 km [-]
+  double damping_factor = 0.0;  ///< 1000 m/s / |v| [-] (0 where |v| = 0: no torque there)
 };
 
 /// kappa [1/s^2] at one sample for aero = (a0, a1, a2).
@@ -74,6 +80,20 @@ T SpinTorqueRate(const T* aero, const SpinAeroSample& s) {
   const T g = abs(bx) < 1e-4 ? T(s.x) * (1.0 + bx * (0.5 + bx / 6.0)) : (exp(bx) - 1.0) / b;
   return exp(aero[0] - exp(aero[1]) * g) * s.speed_factor;
 }
+
+/// kappa delta [1/s] at one sample for aero = (a0 .. a3) and its kappa [1/s^2].
+template <typename T>
+T SpinDampingRate(const T* aero, const SpinAeroSample& s, const T& kappa) {
+  return kappa * aero[3] * s.damping_factor;
+}
+
+/// The torque terms of one flow sample: kappa [1/s^2] and kappa delta [1/s].
+template <typename T>
+struct SpinTorque {
+  T kappa, damping;
+  SpinTorque(const T* aero, const SpinAeroSample& s)
+      : kappa(SpinTorqueRate(aero, s)), damping(SpinDampingRate(aero, s, kappa)) {}
+};
 
 /// Integrated part of the state.
 template <typename T>
@@ -98,13 +118,13 @@ struct SpinState {
   }
 };
 
-/// d(state)/dt for kappa [1/s^2] and the flow direction v_hat (NED, unit).
+/// d(state)/dt for the torque terms and the flow direction v_hat (NED, unit).
 template <typename T>
-SpinState<T> SpinRates(const SpinState<T>& s, const T& kappa, const Eigen::Vector3d& v_hat_NED) {
+SpinState<T> SpinRates(const SpinState<T>& s, const SpinTorque<T>& torque, const Eigen::Vector3d& v_hat_NED) {
   SpinState<T> d;
   d.e = s.h.cross(s.e);
   d.y = -s.e * s.y.dot(d.e);
-  d.h = s.e.cross(v_hat_NED.template cast<T>()) * kappa;
+  d.h = s.e.cross(v_hat_NED.template cast<T>()) * torque.kappa - (s.h - s.e * s.e.dot(s.h)) * torque.damping;
   return d;
 }
 
@@ -159,17 +179,17 @@ class SpinTrack {
     const T half = h * 0.5, sixth = h / 6.0;
     SpinState<T> s = s0;
     s.Orthonormalise();
-    T kappa0 = SpinTorqueRate(aero, grid.aero[0]);
+    SpinTorque<T> torque0(aero, grid.aero[0]);
     for (int k = 0; k < grid.steps; ++k) {
       const SpinAeroSample& a0 = grid.aero[static_cast<size_t>(2 * k)];
       const SpinAeroSample& am = grid.aero[static_cast<size_t>(2 * k + 1)];
       const SpinAeroSample& a1 = grid.aero[static_cast<size_t>(2 * k + 2)];
-      const T kappa_m = SpinTorqueRate(aero, am);
-      const T kappa1 = SpinTorqueRate(aero, a1);
-      const SpinState<T> k1 = SpinRates(s, kappa0, a0.v_hat_NED);
-      const SpinState<T> k2 = SpinRates(s.Plus(k1, half), kappa_m, am.v_hat_NED);
-      const SpinState<T> k3 = SpinRates(s.Plus(k2, half), kappa_m, am.v_hat_NED);
-      const SpinState<T> k4 = SpinRates(s.Plus(k3, h), kappa1, a1.v_hat_NED);
+      const SpinTorque<T> torque_m(aero, am);
+      const SpinTorque<T> torque1(aero, a1);
+      const SpinState<T> k1 = SpinRates(s, torque0, a0.v_hat_NED);
+      const SpinState<T> k2 = SpinRates(s.Plus(k1, half), torque_m, am.v_hat_NED);
+      const SpinState<T> k3 = SpinRates(s.Plus(k2, half), torque_m, am.v_hat_NED);
+      const SpinState<T> k4 = SpinRates(s.Plus(k3, h), torque1, a1.v_hat_NED);
       states_.push_back(s);
       rates_.push_back(k1);
       SpinState<T> next;
@@ -178,10 +198,10 @@ class SpinTrack {
       next.h = s.h + (k1.h + (k2.h + k3.h) * 2.0 + k4.h) * sixth;
       next.Orthonormalise();
       s = next;
-      kappa0 = kappa1;
+      torque0 = torque1;
     }
     states_.push_back(s);
-    rates_.push_back(SpinRates(s, kappa0, grid.aero.back().v_hat_NED));
+    rates_.push_back(SpinRates(s, torque0, grid.aero.back().v_hat_NED));
   }
 
   /// The state at t [s] (T: the time may carry derivatives, e.g. a clock offset): the cubic
@@ -233,6 +253,8 @@ class SpinTrack {
   const T& spin_rate() const { return n_; }
   const SpinGrid& grid() const { return grid_; }
   const SpinState<T>& FinalState() const { return states_.back(); }
+  /// The integrated state at grid point k in [0, grid().steps] (no bounds check beyond assert).
+  const SpinState<T>& GridState(int k) const { return states_[static_cast<size_t>(k)]; }
 
  private:
   static double ScalarOf(const double& v) { return v; }

@@ -5,7 +5,7 @@
 // Parameter blocks (per node i at time t_i; per flight):
 //   node_q[4]     q_NED_B at t_i, Eigen order [x, y, z, w] (ceres::EigenQuaternionManifold)
 //   node_rate[4]  h_NED = H / I_t [rad/s] (3), spin rate n = omega_x [rad/s]
-//   aero[3]       a0, a1, a2 of kappa (models/spin_dynamics.h)
+//   aero[4]       a0, a1, a2 of kappa, a3 of the pitch damping (models/spin_dynamics.h)
 //   bias[9], induced[9], clock[1], lunar_mu[1]  as problems/joint_parameters.h; the motor
 //                 line's motor[7] is a constant of the magnetometer residual (not estimated here)
 // Interval i = [t_i, t_{i+1}) is integrated from node i on its own SpinGrid (shared, constant).
@@ -47,13 +47,70 @@
 
 namespace spinaxis {
 
-/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-7), aero (8-10);
-/// slot 11 is padding, always 0: with an even number of slots Eigen vectorises the derivative
-/// arithmetic (perf on seed 1: 38% of a whole-window reprocessing is in it; the padded Jets made
-/// the reprocessing 4% faster with the same solution to the last bit). The lunar and defect
-/// costs' wider Jets are padded to even sizes too.
-constexpr int kSpinNodeSlots = 11;
-using SpinNodeJet = ceres::Jet<double, 12>;
+/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-7), aero (8-11).
+/// Eigen vectorises the derivative arithmetic of an even number of slots (perf on seed 1: 38% of a
+/// whole-window reprocessing is in it; padding the 11 slots of the 3-parameter torque model to 12
+/// had made the reprocessing 4% faster); the lunar and defect costs' wider Jets are even too.
+constexpr int kSpinNodeSlots = kSpinNodeQSize + kSpinNodeRateSize + kSpinAeroSize;
+constexpr int kSpinAeroSlot = kSpinNodeQSize + kSpinNodeRateSize;  ///< aero's first slot
+static_assert(kSpinNodeSlots % 2 == 0, "pad SpinNodeJet to an even size");
+using SpinNodeJet = ceres::Jet<double, kSpinNodeSlots>;
+
+/// The attitude sensitivities of a SpinNodeJet track at its grid points, for per-sample
+/// Jacobians in doubles: phi[k] (3 x kSpinNodeSlots) is the derivative of the small rotation
+/// (NED) of the non-rolling frame [e, y, e x y] at t_k with respect to each slot, so that a
+/// perturbation moves R_NED_B to (I + [phi d]x) R_NED_B. Between grid points the cubic Lagrange
+/// through the four nearest (the sensitivities vary with the coning, not the spin: ~1e-6 relative
+/// at 0.05 s steps, tests/problems/dynamic_residuals_test.cc); the roll psi = n (t - t_0) adds
+/// e (t - t_0) to the spin rate's column.
+class SpinTrackTangents {
+ public:
+  using Phi = Eigen::Matrix<double, 3, kSpinNodeSlots>;
+
+  explicit SpinTrackTangents(const SpinTrack<SpinNodeJet>& track)
+      : t0_s_(track.grid().t0_s), step_s_(track.grid().step_s), steps_(track.grid().steps) {
+    phi_.resize(static_cast<size_t>(steps_) + 1);
+    for (int k = 0; k <= steps_; ++k) {
+      const SpinState<SpinNodeJet>& s = track.GridState(k);
+      Eigen::Matrix<SpinNodeJet, 3, 3> RJ;
+      RJ.col(0) = s.e;
+      RJ.col(1) = s.y;
+      RJ.col(2) = s.e.cross(s.y);
+      Eigen::Matrix3d R;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) R(a, b) = RJ(a, b).a;
+      Phi& phi = phi_[static_cast<size_t>(k)];
+      for (int c = 0; c < kSpinNodeSlots; ++c) {
+        Eigen::Matrix3d dR;
+        for (int a = 0; a < 3; ++a)
+          for (int b = 0; b < 3; ++b) dR(a, b) = RJ(a, b).v(c);
+        const Eigen::Matrix3d W = dR * R.transpose();  // skew for an orthonormal R
+        phi.col(c) = 0.5 * Eigen::Vector3d(W(2, 1) - W(1, 2), W(0, 2) - W(2, 0), W(1, 0) - W(0, 1));
+      }
+    }
+  }
+
+  /// The sensitivity of R_NED_B at t [s] (within a step of the grid), e the axis there (NED).
+  Phi At(double t_s, const Eigen::Vector3d& e_NED) const {
+    const double u = (t_s - t0_s_) / step_s_;
+    const int m = std::min(4, steps_ + 1);
+    const int base = std::clamp(static_cast<int>(std::floor(u)) - 1, 0, steps_ + 1 - m);
+    Phi out = Phi::Zero();
+    for (int j = 0; j < m; ++j) {
+      double w = 1.0;
+      for (int i = 0; i < m; ++i)
+        if (i != j) w *= (u - (base + i)) / static_cast<double>(j - i);
+      out += w * phi_[static_cast<size_t>(base + j)];
+    }
+    out.col(kSpinNodeQSize + 3) += e_NED * (t_s - t0_s_);
+    return out;
+  }
+
+ private:
+  double t0_s_, step_s_;
+  int steps_;
+  std::vector<Phi> phi_;
+};
 
 /// The motion of one interval integrated at the last parameter values asked for, in doubles and
 /// in SpinNodeJet, shared by the interval's costs: the solver evaluates every block at one point,
@@ -70,9 +127,9 @@ class SpinTrackCache {
 
   const std::shared_ptr<const SpinGrid>& grid() const { return grid_; }
 
-  /// The track from node (q [4], rate [4]) under aero [3], in doubles.
+  /// The track from node (q [4], rate [4]) under aero [kSpinAeroSize], in doubles.
   std::shared_ptr<const SpinTrack<double>> Track(const double* q, const double* rate, const double* aero) const {
-    const std::array<double, 11> key = Key(q, rate, aero);
+    const std::array<double, kSpinNodeSlots> key = Key(q, rate, aero);
     std::lock_guard<std::mutex> lock(mutex_);
     if (!track_ || key != track_key_) {
       track_ = std::make_shared<const SpinTrack<double>>(*grid_, SpinStateFromNode(q, rate), rate[3], aero);
@@ -84,29 +141,47 @@ class SpinTrackCache {
   /// The same track in SpinNodeJet (derivatives w.r.t. q, rate and aero).
   std::shared_ptr<const SpinTrack<SpinNodeJet>> JetTrack(const double* q, const double* rate,
                                                          const double* aero) const {
-    const std::array<double, 11> key = Key(q, rate, aero);
     std::lock_guard<std::mutex> lock(mutex_);
-    if (!jet_track_ || key != jet_key_) {
-      SpinNodeJet qj[4], rj[4], aj[3];
-      for (int k = 0; k < 4; ++k) qj[k] = SpinNodeJet(q[k], k);
-      for (int k = 0; k < 4; ++k) rj[k] = SpinNodeJet(rate[k], 4 + k);
-      for (int k = 0; k < 3; ++k) aj[k] = SpinNodeJet(aero[k], 8 + k);
-      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, SpinStateFromNode(qj, rj), rj[3], aj);
-      jet_key_ = key;
-    }
+    UpdateJetTrack(q, rate, aero);
     return jet_track_;
   }
 
+  /// The attitude sensitivities of that track at its grid points.
+  std::shared_ptr<const SpinTrackTangents> Tangents(const double* q, const double* rate, const double* aero) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    UpdateJetTrack(q, rate, aero);
+    return tangents_;
+  }
+
  private:
-  static std::array<double, 11> Key(const double* q, const double* rate, const double* aero) {
-    return {q[0], q[1], q[2], q[3], rate[0], rate[1], rate[2], rate[3], aero[0], aero[1], aero[2]};
+  // Under the lock.
+  void UpdateJetTrack(const double* q, const double* rate, const double* aero) const {
+    const std::array<double, kSpinNodeSlots> key = Key(q, rate, aero);
+    if (!jet_track_ || key != jet_key_) {
+      SpinNodeJet qj[kSpinNodeQSize], rj[kSpinNodeRateSize], aj[kSpinAeroSize];
+      for (int k = 0; k < kSpinNodeQSize; ++k) qj[k] = SpinNodeJet(q[k], k);
+      for (int k = 0; k < kSpinNodeRateSize; ++k) rj[k] = SpinNodeJet(rate[k], kSpinNodeQSize + k);
+      for (int k = 0; k < kSpinAeroSize; ++k) aj[k] = SpinNodeJet(aero[k], kSpinAeroSlot + k);
+      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, SpinStateFromNode(qj, rj), rj[3], aj);
+      tangents_ = std::make_shared<const SpinTrackTangents>(*jet_track_);
+      jet_key_ = key;
+    }
+  }
+
+  static std::array<double, kSpinNodeSlots> Key(const double* q, const double* rate, const double* aero) {
+    std::array<double, kSpinNodeSlots> key;
+    std::copy(q, q + kSpinNodeQSize, key.begin());
+    std::copy(rate, rate + kSpinNodeRateSize, key.begin() + kSpinNodeQSize);
+    std::copy(aero, aero + kSpinAeroSize, key.begin() + kSpinAeroSlot);
+    return key;
   }
 
   std::shared_ptr<const SpinGrid> grid_;
   mutable std::mutex mutex_;
   mutable std::shared_ptr<const SpinTrack<double>> track_;
   mutable std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track_;
-  mutable std::array<double, 11> track_key_{}, jet_key_{};
+  mutable std::shared_ptr<const SpinTrackTangents> tangents_;
+  mutable std::array<double, kSpinNodeSlots> track_key_{}, jet_key_{};
 };
 
 /// A SpinNodeJet carried into a wider Jet (its kSpinNodeSlots slots first, the rest zero).
@@ -194,10 +269,13 @@ class DynamicMagnetometerResidual {
 };
 
 /// The same residual as DynamicMagnetometerResidual with the chain rule written out: the motion
-/// is integrated once with 11-dimensional Jets (node q, node rate, aero), the calibration chain is
-/// linear in bias and induced and the vendor curve's slope is exact, so the Jacobian of each
-/// sample is formed in doubles (measured ~3x faster than autodiff through 29-dimensional Jets;
-/// the test compares both). Needs dither_amplitude_mG = 0 (tabulate the averaged curve with
+/// is integrated once with 12-dimensional Jets (node q, node rate, aero), whose attitude
+/// sensitivities at the grid points (SpinTrackTangents) are interpolated to each sample; the
+/// calibration chain is linear in bias and induced and the vendor curve's slope is exact, so the
+/// Jacobian of each sample is formed in doubles (the residuals are exactly the functor's; the
+/// Jacobian within ~1e-6 of autodiff through 29-dimensional Jets, which was ~3x slower than
+/// Jets of the motion only at each sample, themselves slower than the tangents; the test
+/// compares them). Needs dither_amplitude_mG = 0 (tabulate the averaged curve with
 /// VendorCurve::Dithered instead).
 class DynamicMagnetometerCost final : public ceres::CostFunction {
  public:
@@ -218,10 +296,11 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   }
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
-    if (jacobians == nullptr) return model_.Residuals(*cache_->Track(p[0], p[1], p[2]), p[3], p[4], residuals);
-    using J = SpinNodeJet;
-    const std::shared_ptr<const SpinTrack<J>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
-    const SpinTrack<J>& track = *jet_track;
+    const std::shared_ptr<const SpinTrack<double>> double_track = cache_->Track(p[0], p[1], p[2]);
+    if (jacobians == nullptr) return model_.Residuals(*double_track, p[3], p[4], residuals);
+    const SpinTrack<double>& track = *double_track;
+    const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
+    const double t0 = track.grid().t0_s;
     const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
     const Eigen::Matrix3d& G = chain.gain_axes();
     const int n = num_residuals();
@@ -237,14 +316,14 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
         r[0] = r[1] = r[2] = 0.0;
         continue;
       }
-      const Eigen::Matrix<J, 3, 3> R = track.RotationAt(J(s.t_s));
-      const Eigen::Matrix<J, 3, 1> bJ = R.transpose() * s.field_NED_mG.template cast<J>();
-      Eigen::Vector3d b;
-      Eigen::Matrix<double, 3, kSpinNodeSlots> db;
-      for (int k = 0; k < 3; ++k) {
-        b(k) = bJ(k).a;
-        db.row(k) = bJ(k).v.template head<kSpinNodeSlots>().transpose();
-      }
+      // b = R^T f; a perturbation R -> (I + [phi]x) R moves it by R^T [f]x phi.
+      const SpinState<double> st = track.StateAt(s.t_s);
+      const Eigen::Matrix3d R = SpinTrack<double>::Rotation(st, track.spin_rate() * (s.t_s - t0));
+      const Eigen::Vector3d& f = s.field_NED_mG;
+      const Eigen::Vector3d b = R.transpose() * f;
+      Eigen::Matrix3d f_cross;
+      f_cross << 0.0, -f(2), f(1), f(2), 0.0, -f(0), -f(1), f(0), 0.0;
+      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = (R.transpose() * f_cross) * tangents->At(s.t_s, st.e);
       const Eigen::Vector3d Ab = constants_.axes_B * b;
       const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
       const double tau = s.t_s - constants_.bias_t_ref_s;
@@ -257,7 +336,8 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
         const Eigen::Matrix<double, 1, kSpinNodeSlots> dm = G.row(j) * db;
         if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = ks * dm(c);
         if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = ks * dm(4 + c);
-        if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = ks * dm(8 + c);
+        if (jacobians[2])
+          for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = ks * dm(kSpinAeroSlot + c);
         if (jacobians[3]) {
           jacobians[3][row * 9 + j] = ks;
           jacobians[3][row * 9 + 3 + j] = ks * tau;
@@ -408,10 +488,11 @@ class DynamicLunarCost final : public ceres::CostFunction {
         residuals[i] = model_.ItemResidual(items[i], track->RotationAt(items[i].t_stamp_s - p[3][0]), p[4][0]);
       return true;
     }
-    using J = ceres::Jet<double, 14>;  // SpinNodeJet's 11, clock (11), azimuth (12); 13 padding
+    constexpr int kClock = kSpinNodeSlots, kMu = kSpinNodeSlots + 1;  // SpinNodeJet's slots, clock, azimuth
+    using J = ceres::Jet<double, kSpinNodeSlots + 2>;
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
     constexpr double kDt = 1e-5;
-    const J mu(p[4][0], 12);
+    const J mu(p[4][0], kMu);
     for (size_t i = 0; i < items.size(); ++i) {
       const double t = items[i].t_stamp_s - p[3][0];
       const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = jet_track->RotationAt(SpinNodeJet(t));
@@ -419,17 +500,18 @@ class DynamicLunarCost final : public ceres::CostFunction {
       Eigen::Matrix<J, 3, 3> R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) {
-          R(a, b) = LiftSpinNodeJet<14>(R11(a, b));
-          R(a, b).v(11) = -dR_dt(a, b);  // t = t_stamp - clock
+          R(a, b) = LiftSpinNodeJet<kSpinNodeSlots + 2>(R11(a, b));
+          R(a, b).v(kClock) = -dR_dt(a, b);  // t = t_stamp - clock
         }
       const J r = model_.ItemResidual(items[i], R, mu);
       residuals[i] = r.a;
       const int row = static_cast<int>(i);
       if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = r.v(c);
       if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = r.v(4 + c);
-      if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = r.v(8 + c);
-      if (jacobians[3]) jacobians[3][row] = r.v(11);
-      if (jacobians[4]) jacobians[4][row] = r.v(12);
+      if (jacobians[2])
+        for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = r.v(kSpinAeroSlot + c);
+      if (jacobians[3]) jacobians[3][row] = r.v(kClock);
+      if (jacobians[4]) jacobians[4][row] = r.v(kMu);
     }
     return true;
   }
@@ -440,7 +522,7 @@ class DynamicLunarCost final : public ceres::CostFunction {
 };
 
 /// SpinNodeDefectResidual on interval i's shared SpinTrackCache: the integration's derivatives
-/// come from the cached SpinNodeJet track (19-slot Jets only for the 7 rows).
+/// come from the cached SpinNodeJet track (20-slot Jets only for the 7 rows).
 class SpinNodeDefectCost final : public ceres::SizedCostFunction<7, kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize,
                                                                  kSpinNodeQSize, kSpinNodeRateSize> {
  public:
@@ -457,28 +539,30 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<7, kSpinNodeQSi
       model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][3], p[3], p[4], residuals);
       return true;
     }
-    using J = ceres::Jet<double, 20>;  // SpinNodeJet's 11, q_j (11-14), rate_j (15-18); 19 padding
+    constexpr int kQj = kSpinNodeSlots, kRatej = kSpinNodeSlots + kSpinNodeQSize;  // after SpinNodeJet's slots
+    using J = ceres::Jet<double, kSpinNodeSlots + kSpinNodeQSize + kSpinNodeRateSize>;
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> track = cache_->JetTrack(p[0], p[1], p[2]);
     const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = track->RotationAt(SpinNodeJet(t_end));
     const Eigen::Matrix<SpinNodeJet, 3, 1> h11 = track->StateAt(SpinNodeJet(t_end)).h;
     Eigen::Matrix<J, 3, 3> R;
     Eigen::Matrix<J, 3, 1> h;
     for (int a = 0; a < 3; ++a) {
-      h(a) = LiftSpinNodeJet<20>(h11(a));
-      for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<20>(R11(a, b));
+      h(a) = LiftSpinNodeJet<J::DIMENSION>(h11(a));
+      for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
     }
     J q_j[4], rate_j[4];
-    for (int k = 0; k < 4; ++k) q_j[k] = J(p[3][k], 11 + k);
-    for (int k = 0; k < 4; ++k) rate_j[k] = J(p[4][k], 15 + k);
+    for (int k = 0; k < 4; ++k) q_j[k] = J(p[3][k], kQj + k);
+    for (int k = 0; k < 4; ++k) rate_j[k] = J(p[4][k], kRatej + k);
     J r[7];
-    model_.Rows(R, h, J(p[1][3], 7), q_j, rate_j, r);
+    model_.Rows(R, h, J(p[1][3], kSpinNodeQSize + 3), q_j, rate_j, r);  // n_i
     for (int row = 0; row < 7; ++row) {
       residuals[row] = r[row].a;
       if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = r[row].v(c);
       if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = r[row].v(4 + c);
-      if (jacobians[2]) for (int c = 0; c < 3; ++c) jacobians[2][row * 3 + c] = r[row].v(8 + c);
-      if (jacobians[3]) for (int c = 0; c < 4; ++c) jacobians[3][row * 4 + c] = r[row].v(11 + c);
-      if (jacobians[4]) for (int c = 0; c < 4; ++c) jacobians[4][row * 4 + c] = r[row].v(15 + c);
+      if (jacobians[2])
+        for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = r[row].v(kSpinAeroSlot + c);
+      if (jacobians[3]) for (int c = 0; c < 4; ++c) jacobians[3][row * 4 + c] = r[row].v(kQj + c);
+      if (jacobians[4]) for (int c = 0; c < 4; ++c) jacobians[4][row * 4 + c] = r[row].v(kRatej + c);
     }
     return true;
   }

@@ -1,9 +1,11 @@
-# A09.209-1 with transverse aerodynamic (pitch) damping as the only motion the joint estimator
-# does not model: configs/sim/a09_209_1_mismatch.yaml without its inertia asymmetry and with the
-# preset's exponential atmosphere. A regression case (issue 5, session 5): on seed 1 the dynamic
-# model did not converge (30 deg axis RMS, magnetometer residuals 0.12 V; the torque-free pieces,
-# --no-dynamics, 10 deg) until each interval's magnetometer block got a Cauchy loss
-# (--interval-loss, default 25): now 0.28 deg (test JointEstimator.PitchDamping...).
+# A09.209-1 with transverse aerodynamic (pitch) damping: configs/sim/a09_209_1_mismatch.yaml
+# without its inertia asymmetry and with the preset's exponential atmosphere. The damping here is
+# in proportion to the dynamic pressure (c / k = 0.01 s at every speed); the joint estimator's
+# damping term (models/spin_dynamics.h, aero.damping_s) has the standard C_mq form, in proportion
+# to q / |v|, so the form still differs. History (issue 5): before the estimator had a damping
+# term, seed 1 did not converge (30 deg axis RMS, magnetometer residuals 0.12 V) until each
+# interval's magnetometer block got a Cauchy loss (--interval-loss, default 25): 0.28 deg; with
+# the damping term 0.009 deg (test JointEstimator.PitchDampingOfAnotherForm...).
 # Schema: docs/simulation.md.
 #
 # Provenance: "report" = stated in the report (section / figure given); "ASSUMED" = not in the
@@ -35,7 +37,7 @@ attitude:
   aero_torque:                # restoring torque k q sin(angle of attack) (section 4: the
                               # precession axis drifts on ascent and descent, where q is large)
     restoring_Nm_per_Pa_per_rad: 0.2   # [N m / (Pa rad)] (ASSUMED: q S d C_m_alpha with S 0.1 m^2, d 0.36 m, C_m_alpha ~ 5/rad)
-    transverse_damping_Nm_s_per_Pa_rad: 0.002  # MISMATCH: pitch damping (not in the estimator)
+    transverse_damping_Nm_s_per_Pa_rad: 0.002  # MISMATCH in form: in proportion to q (the estimator's to q / |v|)
     atmosphere: exponential   # (the mismatch flight has the layered one)
   integrator: {method: dp45, tolerance: 1.0e-12, grid_step_s: 0.002}
 

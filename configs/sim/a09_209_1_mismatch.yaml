@@ -2,10 +2,11 @@
 # not the estimator's model still converge with errors reported honestly"). Everything as
 # configs/sim/a09_209_1.yaml except, all marked MISMATCH below:
 #   - the piecewise-exponential atmosphere (US 1976 / CIRA-72 layers), where the estimator assumes
-#     log(kappa) quadratic in altitude;
+#     a log-density slope that changes exponentially with height (models/spin_dynamics.h);
 #   - a transverse inertia asymmetry of 0.8% (the estimator's body is axisymmetric);
-#   - transverse aerodynamic damping (the estimator has the restoring torque only; 0.002: the
-#     simulator integrates backward from 342 s, where damping grows, and 0.02 did not finish).
+#   - transverse aerodynamic damping in proportion to the dynamic pressure, where the estimator's
+#     damping term is in proportion to q / |v| (0.002: the simulator integrates backward from
+#     342 s, where damping grows, and 0.02 did not finish).
 # (A nutation kick, attitude.events.nutation_kick, made the simulator stop with "more than
 # max_steps": not investigated, so not here.)
 # Schema: docs/simulation.md.
@@ -39,7 +40,7 @@ attitude:
   aero_torque:                # restoring torque k q sin(angle of attack) (section 4: the
                               # precession axis drifts on ascent and descent, where q is large)
     restoring_Nm_per_Pa_per_rad: 0.2   # [N m / (Pa rad)] (ASSUMED: q S d C_m_alpha with S 0.1 m^2, d 0.36 m, C_m_alpha ~ 5/rad)
-    transverse_damping_Nm_s_per_Pa_rad: 0.002  # MISMATCH: pitch damping (not in the estimator)
+    transverse_damping_Nm_s_per_Pa_rad: 0.002  # MISMATCH in form: in proportion to q (the estimator's to q / |v|)
     atmosphere: piecewise     # MISMATCH: layered density, not one scale height
   integrator: {method: dp45, tolerance: 1.0e-12, grid_step_s: 0.002}
 

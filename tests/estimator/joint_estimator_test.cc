@@ -263,20 +263,23 @@ TEST(JointEstimator, DroppedRowsAreFilledAndALongGapOnlyCostsItsReach) {
   EXPECT_LT(rms, 1.5 * rms_ref);
 }
 
-TEST(JointEstimator, PitchDampingTheModelLacksDoesNotDragTheWholeFlight) {
-  // configs/sim/a09_209_1_damping.yaml: transverse aerodynamic damping, which the torque model
-  // lacks, changes the coning on ascent and descent. Without the Cauchy loss on each interval's
-  // magnetometer block the misfit there dragged the calibration and every interval after it:
-  // measured on seed 1, not converged, 30 deg RMS, residuals 0.12 V; with it 0.28 deg and
-  // residuals 0.0019-0.0036 V. The whole window (~30 s here): a shorter one fails either way
-  // (its anchor is too short).
+TEST(JointEstimator, PitchDampingOfAnotherFormIsFittedByTheDampingTerm) {
+  // configs/sim/a09_209_1_damping.yaml: transverse aerodynamic damping in proportion to the
+  // dynamic pressure (c / k = 0.01 s at every speed), where the torque model's damping is the
+  // standard C_mq form, in proportion to q / |v| (models/spin_dynamics.h). Before the damping
+  // term the misfit on ascent and descent dragged the whole flight: seed 1 not converged at
+  // 30 deg without the interval loss, 0.28 deg with it. Measured with the term: 0.0091 deg,
+  // residuals 0.0011-0.0017 V (the clean flight's), damping 0.0152 s (the simulator's ratio at
+  // ~660 m/s). The whole window (~25 s here).
   const SimulationResult sim =
       SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1_damping.yaml", 1);
   const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
   ASSERT_TRUE(sol.dynamic);
   EXPECT_TRUE(sol.converged) << sol.termination;
-  EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.006);
-  EXPECT_LT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 1.0);
+  EXPECT_LT(sol.magnetometer_rms_v.maxCoeff(), 0.0025);
+  EXPECT_LT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 0.03);
+  EXPECT_GT(sol.aero[3], 0.005);
+  EXPECT_LT(sol.aero[3], 0.03);
 }
 
 TEST(JointEstimator, BadOptionsAreInputErrors) {
@@ -298,6 +301,9 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   EXPECT_THROW(o.Check(), InputError);
   o = JointOptions();
   o.interval_loss_factor = -1.0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.aero_damping_prior_sigma_s = 0.0;
   EXPECT_THROW(o.Check(), InputError);
 }
 

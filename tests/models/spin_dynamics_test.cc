@@ -181,6 +181,7 @@ SpinAeroSample FlowOf(const Trajectory& trajectory, double t_s) {
   SpinAeroSample s;
   s.v_hat_NED = v_NED.normalized();
   s.speed_factor = std::pow(v_NED.norm() / 1000.0, 2);
+  s.damping_factor = 1000.0 / v_NED.norm();
   s.x = (st.position.alt_m - kAltRef_m) / 10000.0;
   return s;
 }
@@ -217,10 +218,13 @@ struct AeroComparison {
   std::vector<double> worst_attitude_rad;     // SpinTrack vs rigid body, one per step
   double torque_free_departure_rad = 0.0;     // rigid-body axis vs the torque-free closed form
   double kappa_start = 0.0, kappa_end = 0.0;  // k q / I_t at both ends [1/s^2]
+  double undamped_worst_rad = 0.0;            // the same SpinTrack with a3 = 0 (last step)
 };
 
 // One DP45 rigid-body truth over 20 s from 48 km up, compared with a SpinTrack for each step.
-AeroComparison CompareWithRigidBody(const std::vector<double>& steps_s) {
+// damping_a3_s: the pitch damping of models/spin_dynamics.h, given to the rigid body as its
+// transverse damping k a3 (1000 m/s / |v|) [N m s / (Pa rad)] at each time.
+AeroComparison CompareWithRigidBody(const std::vector<double>& steps_s, double damping_a3_s = 0.0) {
   const BallisticTrajectory trajectory = MakeTrajectory();
   const double t0 = TimeAtAltitude(trajectory, 48000.0), t1 = t0 + 20.0;
 
@@ -244,7 +248,14 @@ AeroComparison CompareWithRigidBody(const std::vector<double>& steps_s) {
   options.rel_tol = options.abs_tol = 1e-13;
   AeroTorqueParams ap;
   ap.restoring_Nm_per_Pa_per_rad = kRestoring_Nm_per_Pa_rad;
-  const RigidBodyPropagator propagator(inertia_B, options, MakeAeroTorqueFunction(ap, trajectory));
+  const TorqueFunction torque = [&](double t_s, const Eigen::Quaterniond& q_NED_B, const Eigen::Vector3d& omega_B) {
+    const TrajectoryState st = trajectory.At(t_s);
+    const Eigen::Vector3d v_NED = NedFromNeu<double>(st.velocity_N_mps);
+    AeroTorqueParams at = ap;
+    at.transverse_damping_Nm_s_per_Pa_rad = kRestoring_Nm_per_Pa_rad * damping_a3_s * 1000.0 / v_NED.norm();
+    return AeroTorque_B_Nm(at, q_NED_B, omega_B, v_NED, st.position.alt_m);
+  };
+  const RigidBodyPropagator propagator(inertia_B, options, torque);
   std::vector<double> times;
   for (double t = t0; t < t1; t += 0.0371) times.push_back(t);  // mostly between grid points
   times.push_back(t1);
@@ -264,7 +275,10 @@ AeroComparison CompareWithRigidBody(const std::vector<double>& steps_s) {
   const Eigen::Vector3d h_NED =
       s0.q_NED_B.toRotationMatrix() * inertia_B * s0.omega_B_rad_s / kTransverseInertia_kgm2;
   const double rate[kSpinNodeRateSize] = {h_NED(0), h_NED(1), h_NED(2), s0.omega_B_rad_s(0)};
-  const std::array<double, kSpinAeroSize> aero = ExponentialAero();
+  std::array<double, kSpinAeroSize> aero = ExponentialAero();
+  aero[3] = damping_a3_s;
+  std::array<double, kSpinAeroSize> undamped = aero;
+  undamped[3] = 0.0;
   for (double step_s : steps_s) {
     const SpinGrid grid =
         SpinGrid::Make(t0, t1, step_s, [&](double t) { return FlowOf(trajectory, t); });
@@ -274,6 +288,11 @@ AeroComparison CompareWithRigidBody(const std::vector<double>& steps_s) {
       worst = std::max(
           worst, AngleBetween(track.RotationAt(times[i]), truth[i].q_NED_B.toRotationMatrix()));
     out.worst_attitude_rad.push_back(worst);
+    const SpinTrack<double> undamped_track(grid, SpinStateFromNode(q, rate), rate[3], undamped.data());
+    out.undamped_worst_rad = 0.0;
+    for (size_t i = 0; i < times.size(); ++i)
+      out.undamped_worst_rad = std::max(
+          out.undamped_worst_rad, AngleBetween(undamped_track.RotationAt(times[i]), truth[i].q_NED_B.toRotationMatrix()));
     out.kappa_start = SpinTorqueRate(aero.data(), grid.aero.front());
     out.kappa_end = SpinTorqueRate(aero.data(), grid.aero.back());
   }
@@ -304,10 +323,23 @@ TEST(SpinDynamicsAero, MatchesRigidBodyPropagatorWithAeroTorque) {
   EXPECT_GT(c.worst_attitude_rad[0] / c.worst_attitude_rad[1], 15.0);
 }
 
+// The pitch damping against the rigid body with the same damping moment (a3 = 0.02 s: the
+// transverse rate decays at kappa delta ~ 0.07 1/s at the start): the same step^4 agreement,
+// and the undamped track misses the damped body by far more.
+TEST(SpinDynamicsAero, PitchDampingMatchesTheRigidBodyWithTheSameDampingMoment) {
+  const AeroComparison c = CompareWithRigidBody({0.05, 0.02}, 0.02);
+  std::printf("damped 20 s: worst attitude error %.3g rad (0.05 s), %.3g rad (0.02 s); undamped track %.3g rad\n",
+              c.worst_attitude_rad[0], c.worst_attitude_rad[1], c.undamped_worst_rad);
+  EXPECT_GT(c.undamped_worst_rad, 1e-2);
+  EXPECT_LT(c.worst_attitude_rad[0], 1e-5);
+  EXPECT_LT(c.worst_attitude_rad[1], 5e-7);
+  EXPECT_GT(c.worst_attitude_rad[0] / c.worst_attitude_rad[1], 15.0);
+}
+
 // ---- 3. Derivatives through the integration (ceres::Jet). ----
 
-constexpr int kParamCount = kSpinNodeQSize + kSpinNodeRateSize + kSpinAeroSize;  // 11
-using Jet11 = ceres::Jet<double, kParamCount>;
+constexpr int kParamCount = kSpinNodeQSize + kSpinNodeRateSize + kSpinAeroSize;  // 12
+using JetP = ceres::Jet<double, kParamCount>;
 using Jet1 = ceres::Jet<double, 1>;
 
 // A synthetic torqued flow over [100, 105] s: slowly turning direction, falling speed factor,
@@ -317,12 +349,13 @@ SpinAeroSample SyntheticFlow(double t_s) {
   SpinAeroSample s;
   s.v_hat_NED = Eigen::Vector3d(0.3 + 0.04 * dt, 0.2 - 0.03 * dt, -1.0).normalized();
   s.speed_factor = 2.0 - 0.05 * dt;
+  s.damping_factor = 1.0 / std::sqrt(s.speed_factor);
   s.x = -0.3 + 0.1 * dt;
   return s;
 }
-constexpr std::array<double, kSpinAeroSize> kSyntheticAero = {1.1, -1.4, 0.3};
+constexpr std::array<double, kSpinAeroSize> kSyntheticAero = {1.1, -1.4, 0.3, 0.04};  // kappa delta ~ 0.2-0.4 1/s
 
-// Node parameters [q_x, q_y, q_z, q_w, h_N, h_E, h_D, n, a0, a1, a2]: axis ~20 deg from the flow.
+// Node parameters [q_x, q_y, q_z, q_w, h_N, h_E, h_D, n, a0, a1, a2, a3]: axis ~20 deg from the flow.
 std::array<double, kParamCount> SyntheticNode() {
   const Eigen::Vector3d v = SyntheticFlow(100.0).v_hat_NED;
   const Eigen::Vector3d perp = v.unitOrthogonal();
@@ -352,9 +385,9 @@ TEST(SpinDynamicsJet, ParameterDerivativesMatchCentralDifferences) {
   const SpinGrid grid = SpinGrid::Make(100.0, 105.0, 0.05, SyntheticFlow);
   const std::array<double, kParamCount> p = SyntheticNode();
   const double t_end = 104.97;  // between the last two grid points
-  std::array<Jet11, kParamCount> pj;
-  for (int i = 0; i < kParamCount; ++i) pj[i] = Jet11(p[i], i);
-  const Eigen::Matrix<Jet11, 9, 1> out_j = TrackOutputs<Jet11>(grid, pj.data(), Jet11(t_end));
+  std::array<JetP, kParamCount> pj;
+  for (int i = 0; i < kParamCount; ++i) pj[i] = JetP(p[i], i);
+  const Eigen::Matrix<JetP, 9, 1> out_j = TrackOutputs<JetP>(grid, pj.data(), JetP(t_end));
   const Eigen::Matrix<double, 9, 1> out_d = TrackOutputs<double>(grid, p.data(), t_end);
   double worst_rel = 0.0;
   for (int r = 0; r < 9; ++r) {

@@ -5,6 +5,7 @@
 #include "problems/dynamic_residuals.h"
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
 #include <vector>
@@ -26,6 +27,7 @@ SpinAeroSample Flow(double t) {
   SpinAeroSample s;
   s.v_hat_NED = Eigen::Vector3d(0.3 * std::cos(0.01 * t), 0.2, -0.93).normalized();
   s.speed_factor = 1.0;
+  s.damping_factor = 1.0;
   s.x = -0.05 * (t - 60.0);
   return s;
 }
@@ -34,7 +36,7 @@ struct Fixture {
   std::shared_ptr<const SpinGrid> grid;
   std::array<double, 4> q{};
   std::array<double, 4> rate{};
-  std::array<double, 3> aero{0.0, 0.3285, -0.02};
+  std::array<double, kSpinAeroSize> aero{0.0, 0.3285, -0.02, 0.05};  // damping: kappa delta ~ 0.05 1/s
   CalibrationBlocks cal;
   MagnetometerChainConstants constants;
   std::vector<MagnetometerResidualSample> samples;
@@ -92,17 +94,18 @@ TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
   std::mt19937 rng(3);
   std::normal_distribution<double> g(0.0, 1.0);
   std::array<double, 4> q = su.q, rate = su.rate;
-  std::array<double, 3> aero = su.aero;
+  std::array<double, kSpinAeroSize> aero = su.aero;
   for (double& v : q) v += 0.01 * g(rng);
   for (int k = 0; k < 3; ++k) rate[static_cast<size_t>(k)] += 0.01 * g(rng);
   rate[3] += 0.05;
   aero[0] += 0.3;
+  aero[3] += 0.02;
   CalibrationBlocks cal = su.cal;
   for (int k = 0; k < 9; ++k)  // c0 [mG], c1 [mG/s], c2 [mG/s^2] about t_ref 200 s (tau ~ -140 s)
     cal.bias[static_cast<size_t>(k)] += (k < 3 ? 0.5 : k < 6 ? 0.003 : 2e-5) * g(rng);
   for (double& v : cal.induced) v += 0.01 * g(rng);
   const double* p[5] = {q.data(), rate.data(), aero.data(), cal.bias.data(), cal.induced.data()};
-  const int sizes[5] = {4, 4, 3, 9, 9};
+  const int sizes[5] = {4, 4, kSpinAeroSize, 9, 9};
   std::vector<std::vector<double>> ja(5), jd(5);
   double* pa[5];
   double* pd[5];
@@ -115,16 +118,21 @@ TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
   std::vector<double> ra(static_cast<size_t>(n)), rd(static_cast<size_t>(n));
   ASSERT_TRUE(analytic->Evaluate(p, ra.data(), pa));
   ASSERT_TRUE(autodiff->Evaluate(p, rd.data(), pd));
-  double worst_r = 0.0, worst_j = 0.0, scale = 0.0;
+  double worst_r = 0.0;
   for (int i = 0; i < n; ++i) worst_r = std::max(worst_r, std::abs(ra[i] - rd[i]));
-  for (int b = 0; b < 5; ++b)
+  EXPECT_LT(worst_r, 1e-9);  // the residuals are the functor's exactly
+  // Per block, relative to its largest entry: the calibration's Jacobian is exact, the motion's
+  // interpolates the tangents between grid points (SpinTrackTangents).
+  for (int b = 0; b < 5; ++b) {
+    double worst = 0.0, scale = 0.0;
     for (size_t k = 0; k < ja[b].size(); ++k) {
-      worst_j = std::max(worst_j, std::abs(ja[b][k] - jd[b][k]));
+      worst = std::max(worst, std::abs(ja[b][k] - jd[b][k]));
       scale = std::max(scale, std::abs(jd[b][k]));
     }
-  EXPECT_LT(worst_r, 1e-9);
-  EXPECT_GT(scale, 1.0);  // the Jacobian is not trivially zero
-  EXPECT_LT(worst_j, 1e-8 * scale);
+    std::printf("block %d: worst |analytic - autodiff| %.3g of %.3g\n", b, worst, scale);
+    EXPECT_GT(scale, 1.0) << "block " << b;  // the Jacobian is not trivially zero
+    EXPECT_LT(worst, (b < 3 ? 1e-5 : 1e-8) * scale) << "block " << b;
+  }
 }
 
 TEST(DynamicMagnetometer, RejectsADitherAmplitudeAndEmptyInput) {
@@ -248,11 +256,12 @@ TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
   q1[0] += 1e-4;
   rate1[2] -= 2e-4;
   std::array<double, 4> qb = su.q, rb = su.rate;
-  std::array<double, 3> ab = su.aero;
+  std::array<double, kSpinAeroSize> ab = su.aero;
   qb[1] += 0.01;
   rb[0] += 0.005;
   rb[3] += 0.04;
   ab[0] += 0.2;
+  ab[3] -= 0.03;
   const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};
   const double* A[5] = {su.q.data(), su.rate.data(), su.aero.data(), nullptr, nullptr};
   const double* B[5] = {qb.data(), rb.data(), ab.data(), nullptr, nullptr};
@@ -265,7 +274,7 @@ TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
     const Difference dm = Compare(*mag, *mag_ref, pm);
     const Difference dd = Compare(*defect, *defect_ref, pd);
     EXPECT_LT(dm.residual, 1e-9);
-    EXPECT_LT(dm.jacobian, 1e-8 * dm.scale);
+    EXPECT_LT(dm.jacobian, 1e-7 * dm.scale);  // the motion's columns ~1e-6 of theirs (test above)
     EXPECT_LT(dl.residual, 1e-9);
     EXPECT_GT(dl.scale, 1.0);
     EXPECT_LT(dl.jacobian, 1e-6 * dl.scale);  // the clock column by central differences
