@@ -35,7 +35,30 @@ constexpr double kMinHSigma = 5e-7;
 // 1.5x its error on the preset). 20 clean preset flights used 7-10; seed 3 settles (no join
 // changing by 20%) after 13, with the axis errors and sigmas of the 10th pass to 4 digits.
 constexpr int kMaxNoisePasses = 10;
+// The log torque random walk estimated from the data narrows to no less than this [1/sqrt(s)].
+constexpr double kMinLogTorqueSigma = 1e-4;
+// kappa_max T^2 of an interval below which its torque counts as negligible for the prior of its
+// log torque offset (0.01 rad of turn per unit offset) [-].
+constexpr double kLogTorqueFreeTurn = 1e-2;
+// A node's tangent columns in the covariance: q (3), rate (kSpinNodeRateSize).
+constexpr int kNodeTangentSize = 3 + kSpinNodeRateSize;
+// The log torque offsets are bounded at this (a factor 2.7 either way) [-]: a solve must not take
+// the torque where the integration diverges.
+constexpr double kMaxLogTorque = 3.0;
 
+
+// A node's log torque offset (rate[4]) / sigma.
+struct LogTorquePrior {
+  double sigma;
+  template <typename T>
+  bool operator()(const T* rate, T* r) const {
+    r[0] = rate[4] / sigma;
+    return true;
+  }
+  static ceres::CostFunction* Create(double sigma) {
+    return new ceres::AutoDiffCostFunction<LogTorquePrior, 1, kSpinNodeRateSize>(new LogTorquePrior{sigma});
+  }
+};
 
 struct Node {
   std::array<double, kSpinNodeQSize> q{0.0, 0.0, 0.0, 1.0};
@@ -109,7 +132,7 @@ class Stage {
   SpinTrack<double> Track(size_t i) const {
     const Node& nd = nodes_[i];
     return SpinTrack<double>(*iv_[i].grid, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3],
-                             aero_.data());
+                             aero_.data(), nd.rate[4]);
   }
 
   std::vector<DynamicLunarItem> LunarItems(const Interval& v) const {
@@ -177,7 +200,8 @@ class Stage {
       const double dt = iv_[i].t1 - iv_[i].t0;
       const ceres::ResidualBlockId id = p->AddResidualBlock(
           new SpinNodeDefectCost(cache(i), 1e-5, h_sigma_ * std::sqrt(dt) * HScale(i),
-                                 o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt)),
+                                 o_.dynamic_n_sigma_rad_s_per_sqrt_s * std::sqrt(dt),
+                                 o_.dynamic_log_torque_sigma_per_sqrt_s * std::sqrt(dt) * DScale(i)),
           nullptr, nodes_[i].q.data(), nodes_[i].rate.data(), aero_.data(), nodes_[i + 1].q.data(),
           nodes_[i + 1].rate.data());
       if (joins) joins->emplace_back(i, id);
@@ -189,6 +213,11 @@ class Stage {
       if (i < sc.free_lo || i >= sc.free_hi) {
         p->SetParameterBlockConstant(nodes_[i].q.data());
         p->SetParameterBlockConstant(nodes_[i].rate.data());
+      } else {
+        // The log torque offset about 0, bounded; the random walk of the joins ties neighbours.
+        p->AddResidualBlock(LogTorquePrior::Create(LogTorquePriorSigma(i)), nullptr, nodes_[i].rate.data());
+        p->SetParameterLowerBound(nodes_[i].rate.data(), 4, -kMaxLogTorque);
+        p->SetParameterUpperBound(nodes_[i].rate.data(), 4, kMaxLogTorque);
       }
     }
     if (sc.aero_free) {
@@ -247,7 +276,22 @@ class Stage {
     return true;
   }
 
+  // The prior sigma of node i's log torque offset: the option's where the torque turns the motion
+  // over the interval (kappa_max T^2 >= kLogTorqueFreeTurn, kappa at the current torque model),
+  // narrower in proportion below, to 1e-3 of it: where the torque is negligible the offset has no
+  // effect, and held there it fixes the level that a0 and the offsets otherwise share (which had
+  // made J^T J rank-deficient in the covariance's eyes: 4.6 s on the eigen path instead of 0.3 s).
+  double LogTorquePriorSigma(size_t i) const {
+    if (!log_torque_free_) return 1e-6 * o_.dynamic_log_torque_prior_sigma;
+    const Interval& v = iv_[i];
+    double kappa_max = 0.0;
+    for (const SpinAeroSample& a : v.grid->aero) kappa_max = std::max(kappa_max, SpinTorqueRate(aero_.data(), a));
+    const double turn = kappa_max * (v.t1 - v.t0) * (v.t1 - v.t0);
+    return o_.dynamic_log_torque_prior_sigma * std::clamp(turn / kLogTorqueFreeTurn, 1e-3, 1.0);
+  }
+
   double HScale(size_t i) const { return i < h_scale_.size() ? h_scale_[i] : 1.0; }
+  double DScale(size_t i) const { return i < d_scale_.size() ? d_scale_[i] : 1.0; }
 
   // The free blocks of a built problem in covariance column order: every present node (q, rate),
   // the torque model, the calibration. node_col: each node's first column (-1: absent).
@@ -261,7 +305,7 @@ class Stage {
       (*node_col)[i] = col;
       blocks.push_back(q);
       blocks.push_back(nodes_[i].rate.data());
-      col += 7;
+      col += kNodeTangentSize;
     }
     for (double* b : {aero_.data(), cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data()})
       if (p.HasParameterBlock(b) && !p.IsParameterBlockConstant(b)) blocks.push_back(b);
@@ -274,8 +318,9 @@ class Stage {
   // variance factor sum e^2 / sum r scales the join's variance (by at most 100 either way per
   // pass). Where the random walk is wider than the motion needs (a flight the model describes,
   // whose true process noise is ~0) it narrows, to at least kMinHSigma; where the model lacks a
-  // torque (a layered atmosphere) it widens, and the covariance with it. Returns the largest
-  // |log| change of a join's sigma.
+  // torque (a layered atmosphere) it widens, and the covariance with it. The log torque offset's
+  // random walk likewise from each join's row 7, to at least kMinLogTorqueSigma. Returns the
+  // largest |log| change of a join's sigma.
   double EstimateProcessNoise(const Scope& sc) {
     const size_t n = nodes_.size();
     if (n < 2) return 0.0;
@@ -293,36 +338,53 @@ class Stage {
     std::vector<double> e;
     ceres::CRSMatrix J;
     p.Evaluate(eo, nullptr, &e, nullptr, &J);
-    std::vector<double> e2(n - 1, 0.0), red(n - 1, 0.0);
+    // Per join, the h rows (3-5) and the log torque row (7).
+    std::vector<double> e2(n - 1, 0.0), red(n - 1, 0.0), e2_d(n - 1, 0.0), red_d(n - 1, 0.0);
     std::vector<char> has(n - 1, 0);
+    const auto redundancy = [&](int row) {
+      double jpj = 0.0;
+      for (int a = J.rows[row]; a < J.rows[row + 1]; ++a)
+        for (int b = J.rows[row]; b < J.rows[row + 1]; ++b)
+          if (J.cols[a] < P.rows() && J.cols[b] < P.rows()) jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];
+      return std::clamp(1.0 - jpj, 0.0, 1.0);
+    };
     for (size_t k = 0; k < joins.size(); ++k) {
       const size_t i = joins[k].first;
       has[i] = 1;
-      for (int row = static_cast<int>(7 * k) + 3; row < static_cast<int>(7 * k) + 6; ++row) {
-        double jpj = 0.0;
-        for (int a = J.rows[row]; a < J.rows[row + 1]; ++a)
-          for (int b = J.rows[row]; b < J.rows[row + 1]; ++b)
-            if (J.cols[a] < P.rows() && J.cols[b] < P.rows()) jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];
+      const int first = kSpinDefectRows * static_cast<int>(k);
+      for (int row = first + 3; row < first + 6; ++row) {
         e2[i] += e[static_cast<size_t>(row)] * e[static_cast<size_t>(row)];
-        red[i] += std::clamp(1.0 - jpj, 0.0, 1.0);
+        red[i] += redundancy(row);
       }
+      const int row_d = first + 7;
+      e2_d[i] = e[static_cast<size_t>(row_d)] * e[static_cast<size_t>(row_d)];
+      red_d[i] = redundancy(row_d);
     }
-    h_scale_.resize(n, 1.0);
-    double change = 0.0;
-    const std::vector<double> old = h_scale_;
-    for (size_t i = 0; i + 1 < n; ++i) {
-      if (!has[i]) continue;
-      double se = 0.0, sr = 0.0;
-      for (size_t k = i >= 5 ? i - 5 : 0; k < std::min(i + 6, n - 1); ++k) {
-        se += e2[k];
-        sr += red[k];
+    // Each join's scale from the variance factor pooled over the joins within +-5; returns the
+    // largest |log| change.
+    const auto update = [&](const std::vector<double>& se2, const std::vector<double>& sred, double floor,
+                            std::vector<double>* scale) {
+      scale->resize(n, 1.0);
+      double change = 0.0;
+      const std::vector<double> old = *scale;
+      for (size_t i = 0; i + 1 < n; ++i) {
+        if (!has[i]) continue;
+        double se = 0.0, sr = 0.0;
+        for (size_t k = i >= 5 ? i - 5 : 0; k < std::min(i + 6, n - 1); ++k) {
+          se += se2[k];
+          sr += sred[k];
+        }
+        if (!(sr > 1e-3) || !std::isfinite(se)) continue;
+        const double factor = std::clamp(se / sr, 1e-2, 1e2);
+        (*scale)[i] = std::max(old[i] * std::sqrt(factor), floor);
+        change = std::max(change, std::abs(std::log((*scale)[i] / old[i])));
       }
-      if (!(sr > 1e-3) || !std::isfinite(se)) continue;
-      const double factor = std::clamp(se / sr, 1e-2, 1e2);
-      h_scale_[i] = std::max(old[i] * std::sqrt(factor), kMinHSigma / h_sigma_);
-      change = std::max(change, std::abs(std::log(h_scale_[i] / old[i])));
-    }
-    return change;
+      return change;
+    };
+    const double change_h = update(e2, red, kMinHSigma / h_sigma_, &h_scale_);
+    const double change_d =
+        update(e2_d, red_d, kMinLogTorqueSigma / o_.dynamic_log_torque_sigma_per_sqrt_s, &d_scale_);
+    return std::max(change_h, change_d);
   }
 
   // The photometer-derived angles' sigmas scaled by their variance factor on the current
@@ -482,12 +544,12 @@ class Stage {
   void Extend(const SpinGrid& grid, size_t from, size_t to, double t_s) {
     const Node& nd = nodes_[from];
     const SpinState<double> s0 = SpinStateFromNode(nd.q.data(), nd.rate.data());
-    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], aero_.data()), t_s, nodes_[to].q.data(),
+    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], aero_.data(), nd.rate[4]), t_s, nodes_[to].q.data(),
                   nodes_[to].rate.data());
     if (NodePlausible(to)) return;
     // kappa ~ 2e-22 kappa_0 (the damping scales with kappa)
     const std::array<double, kSpinAeroSize> torque_free{-50.0, aero_[1], aero_[2], aero_[3]};
-    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], torque_free.data()), t_s, nodes_[to].q.data(),
+    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], torque_free.data(), nd.rate[4]), t_s, nodes_[to].q.data(),
                   nodes_[to].rate.data());
     if (!NodePlausible(to))
       throw ComputationError("joint estimator (dynamic): the motion integrated to " + std::to_string(t_s) +
@@ -499,8 +561,10 @@ class Stage {
   }
   // Finite, and a transverse angular momentum / I_t below kMaxH_rad_s.
   bool NodePlausible(size_t i) const {
-    for (size_t k = 0; k < 4; ++k)
-      if (!std::isfinite(nodes_[i].q[k]) || !std::isfinite(nodes_[i].rate[k])) return false;
+    for (double v : nodes_[i].q)
+      if (!std::isfinite(v)) return false;
+    for (double v : nodes_[i].rate)
+      if (!std::isfinite(v)) return false;
     return Eigen::Vector3d(nodes_[i].rate[0], nodes_[i].rate[1], nodes_[i].rate[2]).norm() < kMaxH_rad_s;
   }
 
@@ -513,6 +577,8 @@ class Stage {
   std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0, 0.0};
   CalibrationBlocks cal_;
   std::vector<double> h_scale_;  // per join, the factor on the h process noise (EstimateProcessNoise)
+  std::vector<double> d_scale_;  // per join, the factor on the log torque random walk (the same)
+  bool log_torque_free_ = true;  // false: the offsets held at 0 by their priors
   double h_sigma_ = 1e-4;        // the h process noise [rad/s/sqrt(s)] (growth, then the option's)
   double angle_sigma_scale_ = 1.0;  // on the photometer angles' sigmas (EstimateAngleNoise)
 };
@@ -569,6 +635,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   // and the integration diverged; the joins tighten to the option's value afterwards.
   constexpr double kGrowthHSigma = 1e-4;
   st.h_sigma_ = std::max(o.dynamic_h_sigma_rad_s_per_sqrt_s, kGrowthHSigma);
+  // The log torque offsets held at 0 through the growth (free there, its local solves with few
+  // data found offsets at their bounds on the damping flight, and the solves after diverged).
+  st.log_torque_free_ = false;
   st.Solve(active(stride), o.max_iterations);
   stage.Mark("dynamic_anchor");
   // ---- Outward growth. ----
@@ -601,6 +670,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   // noise from the anchor's intervals; once more. ----
   stage.Mark("growth");
   st.h_sigma_ = o.dynamic_h_sigma_rad_s_per_sqrt_s;
+  st.log_torque_free_ = o.dynamic_log_torque;
   Scope coarse = active(stride);
   coarse.cal_free = true;
   st.LowpassPrediction();  // on the growth's track; again before the all-sample solve
@@ -649,9 +719,10 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     if (node_col[i] < 0) throw ComputationError("joint estimator (dynamic): node " + std::to_string(i) + " not solved");
     const std::string p = "node" + std::to_string(i) + ".";
     for (const char* nm : {"q.tangent_1", "q.tangent_2", "q.tangent_3", "h_N_rad_s", "h_E_rad_s", "h_D_rad_s",
-                           "spin_rate_rad_s"})
+                           "spin_rate_rad_s", "log_torque"})
       names.push_back(p + nm);
-    col += 7;
+    static_assert(kNodeTangentSize == 8);
+    col += kNodeTangentSize;
   }
   const int aero_col = col;
   for (const char* nm : {"aero.a0", "aero.a1", "aero.a2", "aero.damping_s"}) names.push_back(nm);
@@ -681,6 +752,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   sol->piece_magnetometer_rms_v.clear();
   sol->piece_covariance_inflation.clear();
   sol->piece_process_noise_h.clear();
+  sol->piece_log_torque.clear();
+  sol->piece_log_torque_sigma.clear();
+  sol->piece_process_noise_log_torque.clear();
   sol->node_times_s.clear();
   std::vector<double> inflation(n, 1.0);
   for (size_t i = 0; i < n; ++i) {
@@ -690,6 +764,10 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     sol->piece_magnetometer_rms_v.push_back(r);
     sol->piece_covariance_inflation.push_back(inflation[i]);
     sol->piece_process_noise_h.push_back(st.h_sigma_ * st.HScale(i));
+    sol->piece_log_torque.push_back(st.nodes_[i].rate[4]);
+    const int d_col = node_col[i] + kNodeTangentSize - 1;  // the rate block's last tangent column
+    sol->piece_log_torque_sigma.push_back(std::sqrt(std::max(cov(d_col, d_col), 0.0)));
+    sol->piece_process_noise_log_torque.push_back(o.dynamic_log_torque_sigma_per_sqrt_s * st.DScale(i));
     sol->node_times_s.push_back(st.iv_[i].t0);
     const SpinState<double> s = SpinStateFromNode(st.nodes_[i].q.data(), st.nodes_[i].rate.data());
     SegmentBlocks p;
@@ -717,8 +795,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   sol->magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Attitude with the axis covariance through the integration from its node (node tangent
-  // 7 + torque model kSpinAeroSize, finite differences), scaled by its interval's inflation. ----
-  constexpr int kCols = 7 + kSpinAeroSize;
+  // kNodeTangentSize + torque model kSpinAeroSize, finite differences), scaled by its interval's
+  // inflation. ----
+  constexpr int kCols = kNodeTangentSize + kSpinAeroSize;
   const double step = 1.0 / o.output_rate_hz;
   const int n_out = static_cast<int>(std::floor((sol->t_end_s - sol->t_begin_s) / step + 1e-9)) + 1;
   sol->attitude.rows.clear();
@@ -742,20 +821,20 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
         if (c < 3) {
           double delta[3] = {c == 0 ? hstep : 0.0, c == 1 ? hstep : 0.0, c == 2 ? hstep : 0.0};
           qm.Plus(st.nodes_[i].q.data(), delta, nd.q.data());
-        } else if (c < 7) {
+        } else if (c < kNodeTangentSize) {
           nd.rate[static_cast<size_t>(c - 3)] += hstep;
         } else {
-          perturbed_aero[static_cast<size_t>(c + 1)][static_cast<size_t>(c - 7)] += hstep;
+          perturbed_aero[static_cast<size_t>(c + 1)][static_cast<size_t>(c - kNodeTangentSize)] += hstep;
         }
       }
       tracks.reserve(kCols + 1);
       for (int c = 0; c <= kCols; ++c) {
         const Node& nd = perturbed_nodes[static_cast<size_t>(c)];
         tracks.emplace_back(*st.iv_[i].grid, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3],
-                            perturbed_aero[static_cast<size_t>(c)].data());
+                            perturbed_aero[static_cast<size_t>(c)].data(), nd.rate[4]);
       }
       std::vector<int> idx;
-      for (int c = 0; c < 7; ++c) idx.push_back(node_col[i] + c);
+      for (int c = 0; c < kNodeTangentSize; ++c) idx.push_back(node_col[i] + c);
       for (int c = 0; c < kSpinAeroSize; ++c) idx.push_back(aero_col + c);
       for (int a = 0; a < kCols; ++a)
         for (int b = 0; b < kCols; ++b) P(a, b) = cov(idx[static_cast<size_t>(a)], idx[static_cast<size_t>(b)]);

@@ -1,7 +1,8 @@
 // \brief Internal to the joint estimator: the dynamic stage. The whole window as nodes every
-// dynamic_node_s whose motion in between is integrated under the aerodynamic restoring torque
-// (models/spin_dynamics.h, problems/dynamic_residuals.h), grown outward from the torque-free
-// anchor, then solved with the calibration in one sparse problem.
+// dynamic_node_s whose motion in between is integrated under the aerodynamic restoring torque and
+// pitch damping (models/spin_dynamics.h, problems/dynamic_residuals.h), each interval's torque
+// scaled by exp of its node's log torque offset, grown outward from the torque-free anchor, then
+// solved with the calibration in one sparse problem.
 //
 // Steps (SolveDynamicWindow):
 //   1. nodes every dynamic_node_s over the window; those inside the anchor start on its closed form
@@ -14,10 +15,12 @@
 //      intervals and the torque model (bounded at 5 prior sigmas in every solve) are solved on
 //      every dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes
 //      together; a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is
-//      rolled back;
+//      rolled back; the log torque offsets held at 0;
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
-//      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise; the h
-//      process noise per join and the photometer angles' sigma estimated from the data by
+//      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise, the log
+//      torque offsets free (with a prior about 0 where the torque matters, held where it does not:
+//      that fixes the level they share with a0); the h process noise and the offsets' random walk
+//      per join and the photometer angles' sigma estimated from the data by
 //      variance components (until no join changes by 20%, at most 10 passes, each solved again): the process noise narrows where
 //      the model describes the motion, widens where a torque is missing; then all samples; the
 //      magnetometer noise re-estimated (RMS on the anchor), solved again;

@@ -327,6 +327,9 @@ void JointOptions::Check() const {
   if (dynamic_grow_window < 1 || dynamic_grow_stride < 1) fail("dynamic_grow_window and _stride must be >= 1");
   if (!(aero_scale_prior_sigma > 0.0) || !(aero_curvature_prior_sigma > 0.0) || !(aero_damping_prior_sigma_s > 0.0))
     fail("the aero prior sigmas must be > 0");
+  if (!(dynamic_log_torque_sigma_per_sqrt_s > 0.0 && std::isfinite(dynamic_log_torque_sigma_per_sqrt_s)) ||
+      !(dynamic_log_torque_prior_sigma > 0.0 && std::isfinite(dynamic_log_torque_prior_sigma)))
+    fail("dynamic_log_torque_sigma_per_sqrt_s and dynamic_log_torque_prior_sigma must be finite and > 0");
   if (!(anchor_trim_factor == 0.0 || anchor_trim_factor >= 1.0))
     fail("anchor_trim_factor must be 0 (off) or >= 1");
   if (!(drift_L_sigma_rad_per_sqrt_s > 0.0) || !(drift_half_cone_sigma_rad_per_sqrt_s > 0.0) ||
@@ -1012,6 +1015,10 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                          k < sol.piece_covariance_inflation.size() ? sol.piece_covariance_inflation[k] : 1.0);
     if (k < sol.piece_process_noise_h.size())
       piece.Set("process_noise_h_rad_s_per_sqrt_s", sol.piece_process_noise_h[k]);
+    if (k < sol.piece_log_torque.size())
+      piece.Set("log_torque", sol.piece_log_torque[k])
+          .Set("log_torque_sigma", sol.piece_log_torque_sigma[k])
+          .Set("process_noise_log_torque_per_sqrt_s", sol.piece_process_noise_log_torque[k]);
     pieces.Push(std::move(piece));
   }
   summary.Set("pieces", std::move(pieces));

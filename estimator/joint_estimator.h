@@ -110,6 +110,14 @@ struct JointOptions {
   /// per transverse rate over the restoring moment per radian at 1 km/s; a slender rocket's
   /// C_mq / C_m_alpha of 10-100 with a 0.36 m reference length gives 0.002-0.02 s).
   double aero_damping_prior_sigma_s = 0.03;
+  /// Each node's log torque offset: the torque over its interval is the model's times exp(d)
+  /// (models/spin_dynamics.h), for an atmosphere or aerodynamics the model's form does not follow.
+  /// Held at 0 through the growth, then free (false: held at 0 throughout), with a random walk
+  /// between nodes [1/sqrt(s)] (the start of its estimate from the data, as the h process noise)
+  /// and a prior sigma about 0 [-] where the torque matters (narrower where it does not).
+  bool dynamic_log_torque = true;
+  double dynamic_log_torque_sigma_per_sqrt_s = 0.05;
+  double dynamic_log_torque_prior_sigma = 3.0;
   int max_iterations = 60;       ///< Levenberg-Marquardt iterations per solve
   double clock_prior_sigma_s = 0.001;      ///< prior sigma of the lunar clock offset [s]
   double lunar_mu_prior_sigma_deg = 0.25;  ///< prior sigma of the lunar sensor azimuth [deg]
@@ -165,6 +173,10 @@ struct JointSolution {
   /// the data (EstimateProcessNoise in estimator/joint_dynamic.cc) [rad/s/sqrt(s)]; large where the
   /// model lacks a torque. Empty for the torque-free pieces.
   std::vector<double> piece_process_noise_h;
+  /// The dynamic model: per interval, its node's log torque offset [-] (the torque is the model's
+  /// times exp of it) with its sigma, and the offsets' random walk at its end join as estimated
+  /// from the data [1/sqrt(s)].
+  std::vector<double> piece_log_torque, piece_log_torque_sigma, piece_process_noise_log_torque;
   /// The factor the photometer-derived angles' stated sigmas were scaled by, estimated from their
   /// residuals (the dynamic model; 1 otherwise) [-].
   double angle_sigma_scale = 1.0;

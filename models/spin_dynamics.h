@@ -32,7 +32,9 @@
 // damping moment per transverse rate to the restoring moment per radian, in the standard
 // aerodynamic form C_mq (q S l) (l / 2|v|) against C_m_alpha (q S l): a3 = (C_mq / C_m_alpha)
 // (l / 2) / (1000 m/s). Its decay rate of the transverse rate is kappa delta; a3 = 0: undamped.
-// The trajectory enters only through SpinAeroSample, tabulated at every half step of a SpinGrid.
+// A track's torque (both terms) may be scaled by exp(log_torque): the joint estimator's per-node
+// departure from this form (a layered atmosphere, Mach-dependent coefficients). The trajectory
+// enters only through SpinAeroSample, tabulated at every half step of a SpinGrid.
 //
 // Integration: classical RK4 on (e, y, h) with the fixed step of a SpinGrid (signed: backward
 // grids integrate backward), e and y re-orthonormalised after every step; between grid points the
@@ -59,7 +61,8 @@ namespace spinaxis {
 
 inline constexpr int kSpinAeroSize = 4;     ///< a0, a1, a2 of kappa, a3 of delta (file comment)
 inline constexpr int kSpinNodeQSize = 4;    ///< q_NED_B, Eigen order [x, y, z, w]
-inline constexpr int kSpinNodeRateSize = 4; ///< h_NED [rad/s] (3), n [rad/s]
+/// h_NED [rad/s] (3), n [rad/s], the node's log torque offset [-] (SpinTrack's log_torque)
+inline constexpr int kSpinNodeRateSize = 5;
 
 /// The air-relative flow at one propagation time (constant data).
 struct SpinAeroSample {
@@ -165,11 +168,16 @@ class SpinTrack {
   using Vec3 = Eigen::Matrix<T, 3, 1>;
   using Mat3 = Eigen::Matrix<T, 3, 3>;
 
-  /// Integrates from s0 at grid.t0_s; n: spin rate [rad/s]; aero: kSpinAeroSize values. The grid
-  /// is held by reference (it must outlive the track).
-  /// Throws InputError on a grid without steps or with the wrong number of flow samples.
-  SpinTrack(const SpinGrid& grid, const SpinState<T>& s0, const T& n, const T* aero)
-      : grid_(grid), n_(n) {
+  /// Integrates from s0 at grid.t0_s; n: spin rate [rad/s]; aero: kSpinAeroSize values;
+  /// log_torque: this track's torque (restoring and damping) scaled by exp(log_torque) [-] (a node's
+  /// own departure from the torque model). The grid is held by reference (it must outlive the
+  /// track). Throws InputError on a grid without steps or with the wrong number of flow samples.
+  SpinTrack(const SpinGrid& grid, const SpinState<T>& s0, const T& n, const T* aero_model,
+            const T& log_torque = T(0.0))
+      : grid_(grid), n_(n), log_torque_(log_torque) {
+    T aero[kSpinAeroSize];
+    for (int k = 0; k < kSpinAeroSize; ++k) aero[k] = aero_model[k];
+    aero[0] += log_torque;
     if (grid.steps < 1 || grid.aero.size() != static_cast<size_t>(2 * grid.steps + 1))
       throw InputError("spin dynamics: a grid needs >= 1 step and 2 steps + 1 flow samples");
     const size_t m = static_cast<size_t>(grid.steps) + 1;
@@ -232,7 +240,7 @@ class SpinTrack {
   }
 
   /// A temporary grid would dangle (the track holds a reference).
-  SpinTrack(SpinGrid&&, const SpinState<T>&, const T&, const T*) = delete;
+  SpinTrack(SpinGrid&&, const SpinState<T>&, const T&, const T*, const T& = T(0.0)) = delete;
 
   /// Body -> NED rotation at t [s].
   Mat3 RotationAt(const T& t) const { return Rotation(StateAt(t), n_ * (t - grid_.t0_s)); }
@@ -251,6 +259,7 @@ class SpinTrack {
   }
 
   const T& spin_rate() const { return n_; }
+  const T& log_torque() const { return log_torque_; }
   const SpinGrid& grid() const { return grid_; }
   const SpinState<T>& FinalState() const { return states_.back(); }
   /// The integrated state at grid point k in [0, grid().steps] (no bounds check beyond assert).
@@ -264,13 +273,14 @@ class SpinTrack {
   }
 
   const SpinGrid& grid_;
-  T n_;
+  T n_, log_torque_;
   std::vector<SpinState<T>> states_;
   std::vector<SpinState<T>> rates_;
 };
 
 /// The integrated state of a node from its blocks: q_NED_B [x, y, z, w] (normalised on use) and
-/// rate = (h_NED [rad/s], n [rad/s]). The node's own roll is in q: y = body +y, psi0 = 0.
+/// rate = (h_NED [rad/s], n [rad/s], log torque offset [-], not part of the state). The node's own
+/// roll is in q: y = body +y, psi0 = 0.
 template <typename T>
 SpinState<T> SpinStateFromNode(const T* q, const T* rate) {
   const Eigen::Quaternion<T> Q = Eigen::Quaternion<T>(q[3], q[0], q[1], q[2]).normalized();
@@ -282,7 +292,8 @@ SpinState<T> SpinStateFromNode(const T* q, const T* rate) {
   return s;
 }
 
-/// A node (q [x, y, z, w], rate [h_NED, n]) at time t [s] on the torque-free closed form.
+/// A node (q [x, y, z, w], rate [h_NED, n, log torque offset 0]) at time t [s] on the torque-free
+/// closed form.
 inline void NodeFromConing(const ConingParams<double>& params, double t_s, double* q, double* rate) {
   const Eigen::Matrix3d R = RotationNedFromBody(params, t_s);
   const Eigen::Quaterniond Q(R);
@@ -297,6 +308,7 @@ inline void NodeFromConing(const ConingParams<double>& params, double t_s, doubl
   rate[2] = h(2);
   rate[3] = params.precession_rate_rad_s * std::cos(params.half_cone_rad) +
             params.relative_spin_rate_rad_s;
+  rate[4] = 0.0;
 }
 
 /// A node (q, rate) from a track's state at t [s] (double): the body attitude there becomes the
@@ -313,6 +325,7 @@ inline void NodeFromTrack(const SpinTrack<double>& track, double t_s, double* q,
   rate[1] = s.h(1);
   rate[2] = s.h(2);
   rate[3] = track.spin_rate();
+  rate[4] = track.log_torque();
 }
 
 }  // namespace spinaxis

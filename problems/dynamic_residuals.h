@@ -4,7 +4,8 @@
 //
 // Parameter blocks (per node i at time t_i; per flight):
 //   node_q[4]     q_NED_B at t_i, Eigen order [x, y, z, w] (ceres::EigenQuaternionManifold)
-//   node_rate[4]  h_NED = H / I_t [rad/s] (3), spin rate n = omega_x [rad/s]
+//   node_rate[5]  h_NED = H / I_t [rad/s] (3), spin rate n = omega_x [rad/s], log torque offset d
+//                 [-]: the interval's torque is the model's times exp(d) (models/spin_dynamics.h)
 //   aero[4]       a0, a1, a2 of kappa, a3 of the pitch damping (models/spin_dynamics.h)
 //   bias[9], induced[9], clock[1], lunar_mu[1]  as problems/joint_parameters.h; the motor
 //                 line's motor[7] is a constant of the magnetometer residual (not estimated here)
@@ -20,11 +21,13 @@
 //   DynamicLunarResidual         1 row per item: a readout's plane residual g / sigma_g, or a lunar
 //                                angle's wrapped error / sigma (problems/lunar_residuals.h's
 //                                geometry, at t_stamp - clock)
-//   SpinNodeDefectResidual       7 rows: node i integrated to t_{i+1} against node i+1: attitude
+//   SpinNodeDefectResidual       8 rows: node i integrated to t_{i+1} against node i+1: attitude
 //                                (small-angle vee of R_{i+1}^T R_int) / sigma_att, (h_int -
-//                                h_{i+1}) / sigma_h, (n_i - n_{i+1}) / sigma_n. sigma_h and
-//                                sigma_n carry the process noise (a torque the model lacks), the
-//                                attitude's is only numerical.
+//                                h_{i+1}) / sigma_h, (n_i - n_{i+1}) / sigma_n, (d_i - d_{i+1}) /
+//                                sigma_d. sigma_h, sigma_n and sigma_d carry the process noise (a
+//                                torque the model lacks: a random walk of the torque's log scale
+//                                for an atmosphere or aerodynamics the model's form does not
+//                                follow), the attitude's is only numerical.
 #pragma once
 
 #include <algorithm>
@@ -47,14 +50,16 @@
 
 namespace spinaxis {
 
-/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-7), aero (8-11).
-/// Eigen vectorises the derivative arithmetic of an even number of slots (perf on seed 1: 38% of a
-/// whole-window reprocessing is in it; padding the 11 slots of the 3-parameter torque model to 12
-/// had made the reprocessing 4% faster); the lunar and defect costs' wider Jets are even too.
+/// Jets of the interval's node and torque model: node q (slots 0-3), node rate (4-8), aero (9-12);
+/// slot 13 is padding, always 0: Eigen vectorises the derivative arithmetic of an even number of
+/// slots (perf on seed 1: 38% of a whole-window reprocessing was in it; padding 11 slots to 12
+/// made the reprocessing 4% faster with the same solution to the last bit). The lunar and defect
+/// costs' wider Jets are even too.
 constexpr int kSpinNodeSlots = kSpinNodeQSize + kSpinNodeRateSize + kSpinAeroSize;
 constexpr int kSpinAeroSlot = kSpinNodeQSize + kSpinNodeRateSize;  ///< aero's first slot
-static_assert(kSpinNodeSlots % 2 == 0, "pad SpinNodeJet to an even size");
-using SpinNodeJet = ceres::Jet<double, kSpinNodeSlots>;
+constexpr int kSpinNodeJetSize = kSpinNodeSlots + kSpinNodeSlots % 2;
+using SpinNodeJet = ceres::Jet<double, kSpinNodeJetSize>;
+constexpr int kSpinDefectRows = 8;  ///< SpinNodeDefectResidual's rows
 
 /// The attitude sensitivities of a SpinNodeJet track at its grid points, for per-sample
 /// Jacobians in doubles: phi[k] (3 x kSpinNodeSlots) is the derivative of the small rotation
@@ -127,12 +132,12 @@ class SpinTrackCache {
 
   const std::shared_ptr<const SpinGrid>& grid() const { return grid_; }
 
-  /// The track from node (q [4], rate [4]) under aero [kSpinAeroSize], in doubles.
+  /// The track from node (q [4], rate [5]) under aero [kSpinAeroSize], in doubles.
   std::shared_ptr<const SpinTrack<double>> Track(const double* q, const double* rate, const double* aero) const {
     const std::array<double, kSpinNodeSlots> key = Key(q, rate, aero);
     std::lock_guard<std::mutex> lock(mutex_);
     if (!track_ || key != track_key_) {
-      track_ = std::make_shared<const SpinTrack<double>>(*grid_, SpinStateFromNode(q, rate), rate[3], aero);
+      track_ = std::make_shared<const SpinTrack<double>>(*grid_, SpinStateFromNode(q, rate), rate[3], aero, rate[4]);
       track_key_ = key;
     }
     return track_;
@@ -162,7 +167,7 @@ class SpinTrackCache {
       for (int k = 0; k < kSpinNodeQSize; ++k) qj[k] = SpinNodeJet(q[k], k);
       for (int k = 0; k < kSpinNodeRateSize; ++k) rj[k] = SpinNodeJet(rate[k], kSpinNodeQSize + k);
       for (int k = 0; k < kSpinAeroSize; ++k) aj[k] = SpinNodeJet(aero[k], kSpinAeroSlot + k);
-      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, SpinStateFromNode(qj, rj), rj[3], aj);
+      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, SpinStateFromNode(qj, rj), rj[3], aj, rj[4]);
       tangents_ = std::make_shared<const SpinTrackTangents>(*jet_track_);
       jet_key_ = key;
     }
@@ -223,7 +228,7 @@ class DynamicMagnetometerResidual {
   template <typename T>
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* bias, const T* induced,
                   T* residual) const {
-    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero);
+    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero, node_rate[4]);
     return Residuals(track, bias, induced, residual);
   }
 
@@ -334,8 +339,10 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
         r[j] = k * (curve.VoltsFromField(m(j)) - s.measured(j));
         const double ks = k * curve.SlopeVoltsPerMg(m(j));
         const Eigen::Matrix<double, 1, kSpinNodeSlots> dm = G.row(j) * db;
-        if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = ks * dm(c);
-        if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = ks * dm(4 + c);
+        if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = ks * dm(c);
+        if (jacobians[1])
+          for (int c = 0; c < kSpinNodeRateSize; ++c)
+            jacobians[1][row * kSpinNodeRateSize + c] = ks * dm(kSpinNodeQSize + c);
         if (jacobians[2])
           for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = ks * dm(kSpinAeroSlot + c);
         if (jacobians[3]) {
@@ -388,7 +395,7 @@ class DynamicLunarResidual {
   template <typename T>
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* clock, const T* lunar_mu,
                   T* residual) const {
-    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero);
+    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero, node_rate[4]);
     for (size_t i = 0; i < items_.size(); ++i)
       residual[i] = ItemResidual(items_[i], track.RotationAt(T(items_[i].t_stamp_s) - clock[0]), lunar_mu[0]);
     return true;
@@ -424,28 +431,31 @@ class DynamicLunarResidual {
 /// Continuity of node i integrated over its interval with node i+1 (see the file comment).
 class SpinNodeDefectResidual {
  public:
-  /// grid: interval i's grid (ending at t_{i+1}); sigmas > 0: attitude [rad], h [rad/s], n [rad/s].
+  /// grid: interval i's grid (ending at t_{i+1}); sigmas > 0: attitude [rad], h [rad/s], n [rad/s],
+  /// log torque offset [-].
   SpinNodeDefectResidual(std::shared_ptr<const SpinGrid> grid, double sigma_attitude_rad,
-                         double sigma_h_rad_s, double sigma_n_rad_s)
-      : grid_(std::move(grid)), sa_(sigma_attitude_rad), sh_(sigma_h_rad_s), sn_(sigma_n_rad_s) {
+                         double sigma_h_rad_s, double sigma_n_rad_s, double sigma_log_torque)
+      : grid_(std::move(grid)), sa_(sigma_attitude_rad), sh_(sigma_h_rad_s), sn_(sigma_n_rad_s),
+        sd_(sigma_log_torque) {
     if (!grid_) throw InputError("spin node defect: no grid");
-    for (double s : {sa_, sh_, sn_})
+    for (double s : {sa_, sh_, sn_, sd_})
       if (!(s > 0.0 && std::isfinite(s))) throw InputError("spin node defect: sigmas must be finite and > 0");
   }
 
   template <typename T>
   bool operator()(const T* q_i, const T* rate_i, const T* aero, const T* q_j, const T* rate_j,
                   T* residual) const {
-    const SpinTrack<T> track(*grid_, SpinStateFromNode(q_i, rate_i), rate_i[3], aero);
+    const SpinTrack<T> track(*grid_, SpinStateFromNode(q_i, rate_i), rate_i[3], aero, rate_i[4]);
     const T t_end(grid_->EndTime());
-    Rows(track.RotationAt(t_end), track.StateAt(t_end).h, rate_i[3], q_j, rate_j, residual);
+    Rows(track.RotationAt(t_end), track.StateAt(t_end).h, rate_i[3], rate_i[4], q_j, rate_j, residual);
     return true;
   }
 
-  /// The 7 rows from the integrated end (R_NED_B, h [rad/s]), node i's spin rate and node i+1.
+  /// The rows from the integrated end (R_NED_B, h [rad/s]), node i's spin rate and log torque
+  /// offset, and node i+1.
   template <typename T>
-  void Rows(const Eigen::Matrix<T, 3, 3>& R_int, const Eigen::Matrix<T, 3, 1>& h_int, const T& n_i, const T* q_j,
-            const T* rate_j, T* residual) const {
+  void Rows(const Eigen::Matrix<T, 3, 3>& R_int, const Eigen::Matrix<T, 3, 1>& h_int, const T& n_i, const T& d_i,
+            const T* q_j, const T* rate_j, T* residual) const {
     const Eigen::Matrix<T, 3, 3> R_j =
         Eigen::Quaternion<T>(q_j[3], q_j[0], q_j[1], q_j[2]).normalized().toRotationMatrix();
     const Eigen::Matrix<T, 3, 3> D = R_j.transpose() * R_int;
@@ -454,18 +464,20 @@ class SpinNodeDefectResidual {
     residual[2] = 0.5 * (D(1, 0) - D(0, 1)) / sa_;
     for (int k = 0; k < 3; ++k) residual[3 + k] = (h_int(k) - rate_j[k]) / sh_;
     residual[6] = (n_i - rate_j[3]) / sn_;
+    residual[7] = (d_i - rate_j[4]) / sd_;
   }
 
   static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid, double sigma_attitude_rad,
-                                     double sigma_h_rad_s, double sigma_n_rad_s) {
-    return new ceres::AutoDiffCostFunction<SpinNodeDefectResidual, 7, kSpinNodeQSize, kSpinNodeRateSize,
-                                           kSpinAeroSize, kSpinNodeQSize, kSpinNodeRateSize>(
-        new SpinNodeDefectResidual(std::move(grid), sigma_attitude_rad, sigma_h_rad_s, sigma_n_rad_s));
+                                     double sigma_h_rad_s, double sigma_n_rad_s, double sigma_log_torque) {
+    return new ceres::AutoDiffCostFunction<SpinNodeDefectResidual, kSpinDefectRows, kSpinNodeQSize,
+                                           kSpinNodeRateSize, kSpinAeroSize, kSpinNodeQSize, kSpinNodeRateSize>(
+        new SpinNodeDefectResidual(std::move(grid), sigma_attitude_rad, sigma_h_rad_s, sigma_n_rad_s,
+                                   sigma_log_torque));
   }
 
  private:
   std::shared_ptr<const SpinGrid> grid_;
-  double sa_, sh_, sn_;
+  double sa_, sh_, sn_, sd_;
 };
 
 /// DynamicLunarResidual on the interval's shared SpinTrackCache. The Jacobian: node and torque
@@ -489,7 +501,7 @@ class DynamicLunarCost final : public ceres::CostFunction {
       return true;
     }
     constexpr int kClock = kSpinNodeSlots, kMu = kSpinNodeSlots + 1;  // SpinNodeJet's slots, clock, azimuth
-    using J = ceres::Jet<double, kSpinNodeSlots + 2>;
+    using J = ceres::Jet<double, kSpinNodeJetSize + 2>;
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
     constexpr double kDt = 1e-5;
     const J mu(p[4][0], kMu);
@@ -500,14 +512,16 @@ class DynamicLunarCost final : public ceres::CostFunction {
       Eigen::Matrix<J, 3, 3> R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) {
-          R(a, b) = LiftSpinNodeJet<kSpinNodeSlots + 2>(R11(a, b));
+          R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
           R(a, b).v(kClock) = -dR_dt(a, b);  // t = t_stamp - clock
         }
       const J r = model_.ItemResidual(items[i], R, mu);
       residuals[i] = r.a;
       const int row = static_cast<int>(i);
-      if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = r.v(c);
-      if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = r.v(4 + c);
+      if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = r.v(c);
+      if (jacobians[1])
+        for (int c = 0; c < kSpinNodeRateSize; ++c)
+          jacobians[1][row * kSpinNodeRateSize + c] = r.v(kSpinNodeQSize + c);
       if (jacobians[2])
         for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = r.v(kSpinAeroSlot + c);
       if (jacobians[3]) jacobians[3][row] = r.v(kClock);
@@ -522,25 +536,26 @@ class DynamicLunarCost final : public ceres::CostFunction {
 };
 
 /// SpinNodeDefectResidual on interval i's shared SpinTrackCache: the integration's derivatives
-/// come from the cached SpinNodeJet track (20-slot Jets only for the 7 rows).
-class SpinNodeDefectCost final : public ceres::SizedCostFunction<7, kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize,
+/// come from the cached SpinNodeJet track (22-slot Jets only for the 8 rows).
+class SpinNodeDefectCost final : public ceres::SizedCostFunction<kSpinDefectRows, kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize,
                                                                  kSpinNodeQSize, kSpinNodeRateSize> {
  public:
   /// Throws InputError as SpinNodeDefectResidual, or without a cache.
   SpinNodeDefectCost(std::shared_ptr<const SpinTrackCache> cache, double sigma_attitude_rad, double sigma_h_rad_s,
-                     double sigma_n_rad_s)
-      : model_(cache ? cache->grid() : nullptr, sigma_attitude_rad, sigma_h_rad_s, sigma_n_rad_s),
+                     double sigma_n_rad_s, double sigma_log_torque)
+      : model_(cache ? cache->grid() : nullptr, sigma_attitude_rad, sigma_h_rad_s, sigma_n_rad_s, sigma_log_torque),
         cache_(std::move(cache)) {}
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     const double t_end = cache_->grid()->EndTime();
     if (jacobians == nullptr) {
       const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
-      model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][3], p[3], p[4], residuals);
+      model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][3], p[1][4], p[3], p[4], residuals);
       return true;
     }
     constexpr int kQj = kSpinNodeSlots, kRatej = kSpinNodeSlots + kSpinNodeQSize;  // after SpinNodeJet's slots
     using J = ceres::Jet<double, kSpinNodeSlots + kSpinNodeQSize + kSpinNodeRateSize>;
+    static_assert(J::DIMENSION % 2 == 0);
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> track = cache_->JetTrack(p[0], p[1], p[2]);
     const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = track->RotationAt(SpinNodeJet(t_end));
     const Eigen::Matrix<SpinNodeJet, 3, 1> h11 = track->StateAt(SpinNodeJet(t_end)).h;
@@ -550,19 +565,20 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<7, kSpinNodeQSi
       h(a) = LiftSpinNodeJet<J::DIMENSION>(h11(a));
       for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
     }
-    J q_j[4], rate_j[4];
-    for (int k = 0; k < 4; ++k) q_j[k] = J(p[3][k], kQj + k);
-    for (int k = 0; k < 4; ++k) rate_j[k] = J(p[4][k], kRatej + k);
-    J r[7];
-    model_.Rows(R, h, J(p[1][3], kSpinNodeQSize + 3), q_j, rate_j, r);  // n_i
-    for (int row = 0; row < 7; ++row) {
+    J q_j[kSpinNodeQSize], rate_j[kSpinNodeRateSize];
+    for (int k = 0; k < kSpinNodeQSize; ++k) q_j[k] = J(p[3][k], kQj + k);
+    for (int k = 0; k < kSpinNodeRateSize; ++k) rate_j[k] = J(p[4][k], kRatej + k);
+    J r[kSpinDefectRows];
+    model_.Rows(R, h, J(p[1][3], kSpinNodeQSize + 3), J(p[1][4], kSpinNodeQSize + 4), q_j, rate_j, r);  // n_i, d_i
+    constexpr int kQ = kSpinNodeQSize, kRate = kSpinNodeRateSize;
+    for (int row = 0; row < kSpinDefectRows; ++row) {
       residuals[row] = r[row].a;
-      if (jacobians[0]) for (int c = 0; c < 4; ++c) jacobians[0][row * 4 + c] = r[row].v(c);
-      if (jacobians[1]) for (int c = 0; c < 4; ++c) jacobians[1][row * 4 + c] = r[row].v(4 + c);
+      if (jacobians[0]) for (int c = 0; c < kQ; ++c) jacobians[0][row * kQ + c] = r[row].v(c);
+      if (jacobians[1]) for (int c = 0; c < kRate; ++c) jacobians[1][row * kRate + c] = r[row].v(kQ + c);
       if (jacobians[2])
         for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = r[row].v(kSpinAeroSlot + c);
-      if (jacobians[3]) for (int c = 0; c < 4; ++c) jacobians[3][row * 4 + c] = r[row].v(kQj + c);
-      if (jacobians[4]) for (int c = 0; c < 4; ++c) jacobians[4][row * 4 + c] = r[row].v(kRatej + c);
+      if (jacobians[3]) for (int c = 0; c < kQ; ++c) jacobians[3][row * kQ + c] = r[row].v(kQj + c);
+      if (jacobians[4]) for (int c = 0; c < kRate; ++c) jacobians[4][row * kRate + c] = r[row].v(kRatej + c);
     }
     return true;
   }

@@ -33,6 +33,7 @@ struct ReprocessOptions {
   bool no_lowpass_prediction = false;
   bool no_dynamics = false;
   bool fixed_process_noise = false;
+  bool no_log_torque = false;
   JointOptions joint;  // numerical options of the joint estimator (defaults in joint_estimator.h)
 };
 
@@ -58,6 +59,7 @@ int Run(const ReprocessOptions& o) {
   jo.lowpass_prediction = !o.no_lowpass_prediction;
   jo.dynamics = !o.no_dynamics;
   jo.estimate_process_noise = !o.fixed_process_noise;
+  jo.dynamic_log_torque = !o.no_log_torque;
   jo.t_begin_s = o.t_begin_s;
   jo.t_end_s = o.t_end_s;
   jo.use_readout_times = !o.no_readouts;
@@ -123,6 +125,16 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
   cmd->add_flag("--fixed-process-noise", o->fixed_process_noise,
                 "joint: keep --process-h at every join (and the photometer angles' stated sigmas) instead of "
                 "estimating them from the data");
+  cmd->add_flag("--no-log-torque", o->no_log_torque,
+                "joint: hold the nodes' log torque offsets at 0 (the torque model's form exactly) "
+                "instead of a random walk estimated from the data");
+  cmd->add_option("--process-log-torque", o->joint.dynamic_log_torque_sigma_per_sqrt_s,
+                  "joint: random walk of the nodes' log torque offsets [1/sqrt(s)]; the start of its estimate "
+                  "from the data")
+      ->capture_default_str();
+  cmd->add_option("--log-torque-prior", o->joint.dynamic_log_torque_prior_sigma,
+                  "joint: prior sigma of each node's log torque offset about 0 where the torque matters [-]")
+      ->capture_default_str();
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
                   "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
       ->capture_default_str();

@@ -282,6 +282,42 @@ TEST(JointEstimator, PitchDampingOfAnotherFormIsFittedByTheDampingTerm) {
   EXPECT_LT(sol.aero[3], 0.03);
 }
 
+// configs/sim/a09_209_1_mismatch.yaml seed 1: a layered atmosphere (and 0.8% inertia asymmetry)
+// the torque model's form does not follow. Measured on the whole window: with the nodes' log
+// torque offsets 0.030 deg (err/sigma 1.08), the offsets about +2.4 on ascent and descent (with
+// a0 2.5 lower: the density profile's shape) and 0 in the torque-free middle; held at 0
+// (--no-log-torque) 0.093 deg (err/sigma 2.2). Each whole window takes ~30 s here.
+SimulationResult MismatchFlight() {
+  return SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1_mismatch.yaml", 1);
+}
+
+TEST(JointEstimator, LogTorqueOffsetsFollowAnAtmosphereTheModelsFormDoesNot) {
+  const SimulationResult sim = MismatchFlight();
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_TRUE(sol.converged) << sol.termination;
+  EXPECT_LT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 0.05);
+  ASSERT_EQ(sol.piece_log_torque.size(), sol.node_times_s.size());
+  double ascent = 0.0, middle = 0.0;
+  for (size_t i = 0; i < sol.node_times_s.size(); ++i) {
+    const double t = sol.node_times_s[i];
+    if (t < 62.8) ascent = std::max(ascent, sol.piece_log_torque[i]);
+    if (t > 150.0 && t < 300.0) middle = std::max(middle, std::abs(sol.piece_log_torque[i]));
+  }
+  EXPECT_GT(ascent, 0.5);
+  EXPECT_LT(middle, 0.01);
+}
+
+TEST(JointEstimator, HeldLogTorqueOffsetsLeaveTheLayeredAtmospheresError) {
+  const SimulationResult sim = MismatchFlight();
+  JointOptions o;
+  o.dynamic_log_torque = false;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  ASSERT_TRUE(sol.dynamic);
+  for (double d : sol.piece_log_torque) EXPECT_NEAR(d, 0.0, 1e-6);  // held by their priors
+  EXPECT_GT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 0.07);
+}
+
 TEST(JointEstimator, BadOptionsAreInputErrors) {
   JointOptions o;
   o.decimation = 0;
@@ -304,6 +340,9 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   EXPECT_THROW(o.Check(), InputError);
   o = JointOptions();
   o.aero_damping_prior_sigma_s = 0.0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.dynamic_log_torque_sigma_per_sqrt_s = 0.0;
   EXPECT_THROW(o.Check(), InputError);
 }
 

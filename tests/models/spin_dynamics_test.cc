@@ -338,7 +338,7 @@ TEST(SpinDynamicsAero, PitchDampingMatchesTheRigidBodyWithTheSameDampingMoment) 
 
 // ---- 3. Derivatives through the integration (ceres::Jet). ----
 
-constexpr int kParamCount = kSpinNodeQSize + kSpinNodeRateSize + kSpinAeroSize;  // 12
+constexpr int kParamCount = kSpinNodeQSize + kSpinNodeRateSize + kSpinAeroSize;  // 13
 using JetP = ceres::Jet<double, kParamCount>;
 using Jet1 = ceres::Jet<double, 1>;
 
@@ -355,7 +355,7 @@ SpinAeroSample SyntheticFlow(double t_s) {
 }
 constexpr std::array<double, kSpinAeroSize> kSyntheticAero = {1.1, -1.4, 0.3, 0.04};  // kappa delta ~ 0.2-0.4 1/s
 
-// Node parameters [q_x, q_y, q_z, q_w, h_N, h_E, h_D, n, a0, a1, a2, a3]: axis ~20 deg from the flow.
+// Node parameters [q_x, q_y, q_z, q_w, h_N, h_E, h_D, n, d, a0, a1, a2, a3]: axis ~20 deg from the flow.
 std::array<double, kParamCount> SyntheticNode() {
   const Eigen::Vector3d v = SyntheticFlow(100.0).v_hat_NED;
   const Eigen::Vector3d perp = v.unitOrthogonal();
@@ -365,7 +365,8 @@ std::array<double, kParamCount> SyntheticNode() {
   const Eigen::Vector3d h = 0.7 * e + 0.5 * e.cross(perp).normalized();
   std::array<double, kParamCount> p = {Q.x(), Q.y(), Q.z(), Q.w(), h(0), h(1), h(2)};
   p[7] = kSpinRate_rad_s;
-  for (int i = 0; i < kSpinAeroSize; ++i) p[8 + i] = kSyntheticAero[i];
+  p[kSpinNodeQSize + 4] = 0.0;  // log torque offset: the model's torque (its derivative is checked)
+  for (int i = 0; i < kSpinAeroSize; ++i) p[kSpinNodeQSize + kSpinNodeRateSize + i] = kSyntheticAero[i];
   return p;
 }
 
@@ -373,7 +374,8 @@ std::array<double, kParamCount> SyntheticNode() {
 template <typename T>
 Eigen::Matrix<T, 9, 1> TrackOutputs(const SpinGrid& grid, const T* params, const T& t_s) {
   const SpinTrack<T> track(grid, SpinStateFromNode(params, params + kSpinNodeQSize),
-                           params[kSpinNodeQSize + 3], params + kSpinNodeQSize + kSpinNodeRateSize);
+                           params[kSpinNodeQSize + 3], params + kSpinNodeQSize + kSpinNodeRateSize,
+                           params[kSpinNodeQSize + 4]);
   const SpinState<T> s = track.StateAt(t_s);
   const Eigen::Matrix<T, 3, 3> R = track.RotationAt(t_s);
   Eigen::Matrix<T, 9, 1> out;
@@ -477,7 +479,7 @@ TEST(SpinDynamicsGrid, MakeSplitsTheSpanEvenly) {
 SpinTrack<double> SyntheticTrack(const SpinGrid& grid) {
   const std::array<double, kParamCount> p = SyntheticNode();
   return SpinTrack<double>(grid, SpinStateFromNode(p.data(), p.data() + kSpinNodeQSize),
-                           p[kSpinNodeQSize + 3], p.data() + kSpinNodeQSize + kSpinNodeRateSize);
+                           p[kSpinNodeQSize + 3], p.data() + kSpinNodeQSize + kSpinNodeRateSize, p[kSpinNodeQSize + 4]);
 }
 
 double StateDistance(const SpinState<double>& a, const SpinState<double>& b) {

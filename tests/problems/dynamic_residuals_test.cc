@@ -35,7 +35,7 @@ SpinAeroSample Flow(double t) {
 struct Fixture {
   std::shared_ptr<const SpinGrid> grid;
   std::array<double, 4> q{};
-  std::array<double, 4> rate{};
+  std::array<double, kSpinNodeRateSize> rate{};
   std::array<double, kSpinAeroSize> aero{0.0, 0.3285, -0.02, 0.05};  // damping: kappa delta ~ 0.05 1/s
   CalibrationBlocks cal;
   MagnetometerChainConstants constants;
@@ -52,6 +52,7 @@ struct Fixture {
     c.spin_phase_rad = 1.1;
     c.t_ref_s = 60.0;
     NodeFromConing(c, 60.0, q.data(), rate.data());
+    rate[4] = 0.2;  // the torque 1.22x the model's: its derivative is checked too
     const double bias[9] = {15, -22, 9, 0.004, -0.006, 0.003, 2e-5, 1e-5, -1.5e-5};
     const double induced[9] = {0.01, 0.004, -0.003, 0.002, -0.008, 0.005, -0.004, 0.003, 0.012};
     std::copy(bias, bias + 9, cal.bias.begin());
@@ -61,7 +62,7 @@ struct Fixture {
                                                        Eigen::Vector3d(0.002, 0.003, 0.004));
     constants.bias_t_ref_s = cal.bias_t_ref_s;
     // The truth: the track integrated independently here, through the magnetometer model chain.
-    const SpinTrack<double> track(*grid, SpinStateFromNode(q.data(), rate.data()), rate[3], aero.data());
+    const SpinTrack<double> track(*grid, SpinStateFromNode(q.data(), rate.data()), rate[3], aero.data(), rate[4]);
     const MagnetometerChain<double> chain(constants, cal.bias.data(), cal.induced.data(), cal.motor.data());
     for (int i = 0; i < 150; ++i) {
       MagnetometerResidualSample s;
@@ -93,11 +94,13 @@ TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
   // Away from the truth: equal residuals and Jacobians.
   std::mt19937 rng(3);
   std::normal_distribution<double> g(0.0, 1.0);
-  std::array<double, 4> q = su.q, rate = su.rate;
+  std::array<double, 4> q = su.q;
+  std::array<double, kSpinNodeRateSize> rate = su.rate;
   std::array<double, kSpinAeroSize> aero = su.aero;
   for (double& v : q) v += 0.01 * g(rng);
   for (int k = 0; k < 3; ++k) rate[static_cast<size_t>(k)] += 0.01 * g(rng);
   rate[3] += 0.05;
+  rate[4] -= 0.1;
   aero[0] += 0.3;
   aero[3] += 0.02;
   CalibrationBlocks cal = su.cal;
@@ -105,7 +108,7 @@ TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
     cal.bias[static_cast<size_t>(k)] += (k < 3 ? 0.5 : k < 6 ? 0.003 : 2e-5) * g(rng);
   for (double& v : cal.induced) v += 0.01 * g(rng);
   const double* p[5] = {q.data(), rate.data(), aero.data(), cal.bias.data(), cal.induced.data()};
-  const int sizes[5] = {4, 4, kSpinAeroSize, 9, 9};
+  const int sizes[5] = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, 9, 9};
   std::vector<std::vector<double>> ja(5), jd(5);
   double* pa[5];
   double* pd[5];
@@ -149,24 +152,29 @@ TEST(DynamicMagnetometer, RejectsADitherAmplitudeAndEmptyInput) {
 TEST(SpinNodeDefect, ZeroForTheIntegratedNeighbourAndSeesAJump) {
   Fixture su;
   const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
-                                su.aero.data());
-  std::array<double, 4> q1{}, rate1{};
+                                su.aero.data(), su.rate[4]);
+  std::array<double, 4> q1{};
+  std::array<double, kSpinNodeRateSize> rate1{};
   NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
-  std::unique_ptr<ceres::CostFunction> f(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5));
+  std::unique_ptr<ceres::CostFunction> f(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5, 0.01));
   const double* p[5] = {su.q.data(), su.rate.data(), su.aero.data(), q1.data(), rate1.data()};
-  double r[7];
+  double r[kSpinDefectRows];
   ASSERT_TRUE(f->Evaluate(p, r, nullptr));
   for (double v : r) EXPECT_NEAR(v, 0.0, 1e-6);
   rate1[1] += 1e-3;  // a 1e-3 rad/s jump of h: 10 sigma
   ASSERT_TRUE(f->Evaluate(p, r, nullptr));
   EXPECT_NEAR(r[4], -10.0, 1e-6);
-  EXPECT_THROW(SpinNodeDefectResidual(su.grid, 0.0, 1e-4, 1e-5), InputError);
+  rate1[4] += 0.02;  // a jump of the log torque offset: 2 sigma
+  ASSERT_TRUE(f->Evaluate(p, r, nullptr));
+  EXPECT_NEAR(r[7], -2.0, 1e-9);
+  EXPECT_THROW(SpinNodeDefectResidual(su.grid, 0.0, 1e-4, 1e-5, 0.01), InputError);
+  EXPECT_THROW(SpinNodeDefectResidual(su.grid, 1e-5, 1e-4, 1e-5, 0.0), InputError);
 }
 
 TEST(DynamicLunar, ReadoutAndAngleZeroAtTheTruth) {
   Fixture su;
   const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
-                                su.aero.data());
+                                su.aero.data(), su.rate[4]);
   const double lambda = DegToRad(60.0), mu = DegToRad(2.0), clock = 0.004;
   const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
   // Angle items at the truth, stamped on the lunar clock (t_mag + clock).
@@ -246,20 +254,23 @@ TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
       DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
   std::unique_ptr<ceres::CostFunction> lunar(new DynamicLunarCost(cache, items, lambda));
   std::unique_ptr<ceres::CostFunction> lunar_ref(DynamicLunarResidual::Create(su.grid, items, lambda));
-  std::unique_ptr<ceres::CostFunction> defect(new SpinNodeDefectCost(cache, 1e-5, 1e-4, 1e-5));
-  std::unique_ptr<ceres::CostFunction> defect_ref(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5));
+  std::unique_ptr<ceres::CostFunction> defect(new SpinNodeDefectCost(cache, 1e-5, 1e-4, 1e-5, 0.01));
+  std::unique_ptr<ceres::CostFunction> defect_ref(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5, 0.01));
   // Two points A, B; the next node near the integrated end of A.
   const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
-                                su.aero.data());
-  std::array<double, 4> q1{}, rate1{};
+                                su.aero.data(), su.rate[4]);
+  std::array<double, 4> q1{};
+  std::array<double, kSpinNodeRateSize> rate1{};
   NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
   q1[0] += 1e-4;
   rate1[2] -= 2e-4;
-  std::array<double, 4> qb = su.q, rb = su.rate;
+  std::array<double, 4> qb = su.q;
+  std::array<double, kSpinNodeRateSize> rb = su.rate;
   std::array<double, kSpinAeroSize> ab = su.aero;
   qb[1] += 0.01;
   rb[0] += 0.005;
   rb[3] += 0.04;
+  rb[4] += 0.15;
   ab[0] += 0.2;
   ab[3] -= 0.03;
   const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};

@@ -83,6 +83,8 @@ spinaxis_cli_test(eval_a09_window 0 "window.*segment 3"
 set_tests_properties(tools/cli.eval_a09_window PROPERTIES FIXTURES_REQUIRED "reprocess_a09;truth_a09")
 spinaxis_cli_test(reprocess_missing_input 1 "no_such_bundle" reprocess tests/data/no_such_bundle --out ${CMAKE_BINARY_DIR}/cli_none)
 spinaxis_cli_test(reprocess_bad_method 1 "expected joint or legacy" reprocess configs/a09_209_1.yaml --method bogus --out ${CMAKE_BINARY_DIR}/cli_none)
+spinaxis_cli_test(reprocess_bad_log_torque_walk 1 "dynamic_log_torque_sigma_per_sqrt_s"
+                  reprocess configs/a09_209_1.yaml --process-log-torque 0 --t-begin 130 --t-end 150 --out ${CMAKE_BINARY_DIR}/cli_none)
 spinaxis_cli_test(eval_missing 1 "attitude\\.csv|truth\\.csv|flight\\.yaml" eval --truth tests/data/no_such --solution tests/data/no_such)
 
 # fit: the report's refinement fits (1.3.2-1.3.3) on a 200-row A18.006-4 pitch fixture
