@@ -36,16 +36,21 @@ constexpr double kMinHSigma = 5e-7;
 // changing by 20%) after 13, with the axis errors and sigmas of the 10th pass to 4 digits.
 constexpr int kMaxNoisePasses = 10;
 // The log torque random walk estimated from the data narrows to no less than this [1/sqrt(s)].
-constexpr double kMinLogTorqueSigma = 1e-4;
+// On a clean flight every join narrows to it, so that it sets what the offsets cost there
+// (measured on clean seed 1: 1e-4 0.0019 deg, err/sigma 0.70; 1e-5 0.0017, 0.73; 1e-6 0.0016,
+// 0.73; the offsets held at 0 0.0016, 0.74; 20 seeds 0.70 at 1e-4, 0.83 at 1e-6); the mismatch
+// flight's walks are the data's (5 seeds the same at 1e-4 and 1e-6). The narrowing to 1e-6 takes
+// the noise estimation's 10 passes on seed 1 (8 at 1e-4): 1.7 s more.
+constexpr double kMinLogTorqueSigma = 1e-6;
 // kappa_max T^2 of an interval below which its torque counts as negligible for the prior of its
 // log torque offset (0.01 rad of turn per unit offset) [-].
 constexpr double kLogTorqueFreeTurn = 1e-2;
 // A node's tangent columns in the covariance: q (3), rate (kSpinNodeRateSize).
 constexpr int kNodeTangentSize = 3 + kSpinNodeRateSize;
-// The log torque offsets are bounded at this (a factor 2.7 either way) [-]: a solve must not take
-// the torque where the integration diverges.
+// The log torque offsets are bounded at this (a factor 20 either way) [-]: a solve must not take
+// the torque where the integration diverges. (Bounds +-1 with a prior sigma 0.3 cost the
+// mismatch flight's seed 1 0.071 deg against 0.030 with +-3 and 3.)
 constexpr double kMaxLogTorque = 3.0;
-
 
 // A node's log torque offset (rate[4]) / sigma.
 struct LogTorquePrior {

@@ -274,7 +274,7 @@ class DynamicMagnetometerResidual {
 };
 
 /// The same residual as DynamicMagnetometerResidual with the chain rule written out: the motion
-/// is integrated once with 12-dimensional Jets (node q, node rate, aero), whose attitude
+/// is integrated once with SpinNodeJets (node q, node rate, aero: 13 slots), whose attitude
 /// sensitivities at the grid points (SpinTrackTangents) are interpolated to each sample; the
 /// calibration chain is linear in bias and induced and the vendor curve's slope is exact, so the
 /// Jacobian of each sample is formed in doubles (the residuals are exactly the functor's; the
