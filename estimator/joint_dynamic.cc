@@ -39,8 +39,9 @@ constexpr int kMaxNoisePasses = 10;
 // On a clean flight every join narrows to it, so that it sets what the offsets cost there
 // (measured on clean seed 1: 1e-4 0.0019 deg, err/sigma 0.70; 1e-5 0.0017, 0.73; 1e-6 0.0016,
 // 0.73; the offsets held at 0 0.0016, 0.74; 20 seeds 0.70 at 1e-4, 0.83 at 1e-6); the mismatch
-// flight's walks are the data's (5 seeds the same at 1e-4 and 1e-6). The narrowing to 1e-6 takes
-// the noise estimation's 10 passes on seed 1 (8 at 1e-4): 1.7 s more.
+// flight's walks are the data's (5 seeds the same at 1e-4 and 1e-6). The narrowing to 1e-6 had
+// taken the noise estimation's 10 passes on seed 1 (8 at 1e-4) until joins below 10x the floor
+// stopped holding the passes up (EstimateProcessNoise): 8 again, the same solution to 3 digits.
 constexpr double kMinLogTorqueSigma = 1e-6;
 // kappa_max T^2 of an interval below which its torque counts as negligible for the prior of its
 // log torque offset (0.01 rad of turn per unit offset) [-].
@@ -366,9 +367,10 @@ class Stage {
       red_d[i] = redundancy(row_d);
     }
     // Each join's scale from the variance factor pooled over the joins within +-5; returns the
-    // largest |log| change.
+    // largest |log| change among the joins that end above `settled` (a join narrowing below it
+    // no longer holds the passes up).
     const auto update = [&](const std::vector<double>& se2, const std::vector<double>& sred, double floor,
-                            std::vector<double>* scale) {
+                            double settled, std::vector<double>* scale) {
       scale->resize(n, 1.0);
       double change = 0.0;
       const std::vector<double> old = *scale;
@@ -382,13 +384,15 @@ class Stage {
         if (!(sr > 1e-3) || !std::isfinite(se)) continue;
         const double factor = std::clamp(se / sr, 1e-2, 1e2);
         (*scale)[i] = std::max(old[i] * std::sqrt(factor), floor);
-        change = std::max(change, std::abs(std::log((*scale)[i] / old[i])));
+        if ((*scale)[i] > settled) change = std::max(change, std::abs(std::log((*scale)[i] / old[i])));
       }
       return change;
     };
-    const double change_h = update(e2, red, kMinHSigma / h_sigma_, &h_scale_);
-    const double change_d =
-        update(e2_d, red_d, kMinLogTorqueSigma / o_.dynamic_log_torque_sigma_per_sqrt_s, &d_scale_);
+    const double change_h = update(e2, red, kMinHSigma / h_sigma_, 0.0, &h_scale_);
+    // The offsets' walk below 10x its floor holds no pass up: on a clean flight it narrows to the
+    // floor in every join, and that alone had taken passes 8-10 of seed 1 (1.7 s).
+    const double d_floor = kMinLogTorqueSigma / o_.dynamic_log_torque_sigma_per_sqrt_s;
+    const double change_d = update(e2_d, red_d, d_floor, 10.0 * d_floor, &d_scale_);
     return std::max(change_h, change_d);
   }
 
