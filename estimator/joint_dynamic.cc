@@ -53,12 +53,12 @@ constexpr int kNodeTangentSize = 3 + kSpinNodeRateSize;
 // mismatch flight's seed 1 0.071 deg against 0.030 with +-3 and 3.)
 constexpr double kMaxLogTorque = 3.0;
 
-// A node's log torque offset (rate[4]) / sigma.
+// A node's log torque offset / sigma.
 struct LogTorquePrior {
   double sigma;
   template <typename T>
   bool operator()(const T* rate, T* r) const {
-    r[0] = rate[4] / sigma;
+    r[0] = rate[kSpinNodeRateLogTorque] / sigma;
     return true;
   }
   static ceres::CostFunction* Create(double sigma) {
@@ -137,8 +137,7 @@ class Stage {
   // The double-valued track of interval i at the current blocks.
   SpinTrack<double> Track(size_t i) const {
     const Node& nd = nodes_[i];
-    return SpinTrack<double>(*iv_[i].grid, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3],
-                             aero_.data(), nd.rate[4]);
+    return SpinTrack<double>(*iv_[i].grid, nd.q.data(), nd.rate.data(), aero_.data());
   }
 
   std::vector<DynamicLunarItem> LunarItems(const Interval& v) const {
@@ -222,8 +221,8 @@ class Stage {
       } else {
         // The log torque offset about 0, bounded; the random walk of the joins ties neighbours.
         p->AddResidualBlock(LogTorquePrior::Create(LogTorquePriorSigma(i)), nullptr, nodes_[i].rate.data());
-        p->SetParameterLowerBound(nodes_[i].rate.data(), 4, -kMaxLogTorque);
-        p->SetParameterUpperBound(nodes_[i].rate.data(), 4, kMaxLogTorque);
+        p->SetParameterLowerBound(nodes_[i].rate.data(), kSpinNodeRateLogTorque, -kMaxLogTorque);
+        p->SetParameterUpperBound(nodes_[i].rate.data(), kSpinNodeRateLogTorque, kMaxLogTorque);
       }
     }
     if (sc.aero_free) {
@@ -552,13 +551,12 @@ class Stage {
   }
   void Extend(const SpinGrid& grid, size_t from, size_t to, double t_s) {
     const Node& nd = nodes_[from];
-    const SpinState<double> s0 = SpinStateFromNode(nd.q.data(), nd.rate.data());
-    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], aero_.data(), nd.rate[4]), t_s, nodes_[to].q.data(),
+    NodeFromTrack(SpinTrack<double>(grid, nd.q.data(), nd.rate.data(), aero_.data()), t_s, nodes_[to].q.data(),
                   nodes_[to].rate.data());
     if (NodePlausible(to)) return;
     // kappa ~ 2e-22 kappa_0 (the damping scales with kappa)
     const std::array<double, kSpinAeroSize> torque_free{-50.0, aero_[1], aero_[2], aero_[3]};
-    NodeFromTrack(SpinTrack<double>(grid, s0, nd.rate[3], torque_free.data(), nd.rate[4]), t_s, nodes_[to].q.data(),
+    NodeFromTrack(SpinTrack<double>(grid, nd.q.data(), nd.rate.data(), torque_free.data()), t_s, nodes_[to].q.data(),
                   nodes_[to].rate.data());
     if (!NodePlausible(to))
       throw ComputationError("joint estimator (dynamic): the motion integrated to " + std::to_string(t_s) +
@@ -773,8 +771,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     sol->piece_magnetometer_rms_v.push_back(r);
     sol->piece_covariance_inflation.push_back(inflation[i]);
     sol->piece_process_noise_h.push_back(st.h_sigma_ * st.HScale(i));
-    sol->piece_log_torque.push_back(st.nodes_[i].rate[4]);
-    const int d_col = node_col[i] + kNodeTangentSize - 1;  // the rate block's last tangent column
+    sol->piece_log_torque.push_back(st.nodes_[i].rate[kSpinNodeRateLogTorque]);
+    const int d_col = node_col[i] + 3 + kSpinNodeRateLogTorque;  // after q's 3 tangent columns
     sol->piece_log_torque_sigma.push_back(std::sqrt(std::max(cov(d_col, d_col), 0.0)));
     sol->piece_process_noise_log_torque.push_back(o.dynamic_log_torque_sigma_per_sqrt_s * st.DScale(i));
     sol->node_times_s.push_back(st.iv_[i].t0);
@@ -839,8 +837,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       tracks.reserve(kCols + 1);
       for (int c = 0; c <= kCols; ++c) {
         const Node& nd = perturbed_nodes[static_cast<size_t>(c)];
-        tracks.emplace_back(*st.iv_[i].grid, SpinStateFromNode(nd.q.data(), nd.rate.data()), nd.rate[3],
-                            perturbed_aero[static_cast<size_t>(c)].data(), nd.rate[4]);
+        tracks.emplace_back(*st.iv_[i].grid, nd.q.data(), nd.rate.data(), perturbed_aero[static_cast<size_t>(c)].data());
       }
       std::vector<int> idx;
       for (int c = 0; c < kNodeTangentSize; ++c) idx.push_back(node_col[i] + c);

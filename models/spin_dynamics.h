@@ -63,6 +63,8 @@ inline constexpr int kSpinAeroSize = 4;     ///< a0, a1, a2 of kappa, a3 of delt
 inline constexpr int kSpinNodeQSize = 4;    ///< q_NED_B, Eigen order [x, y, z, w]
 /// h_NED [rad/s] (3), n [rad/s], the node's log torque offset [-] (SpinTrack's log_torque)
 inline constexpr int kSpinNodeRateSize = 5;
+inline constexpr int kSpinNodeRateN = 3;          ///< n's index in a node's rate block
+inline constexpr int kSpinNodeRateLogTorque = 4;  ///< the log torque offset's index there
 
 /// The air-relative flow at one propagation time (constant data).
 struct SpinAeroSample {
@@ -161,6 +163,20 @@ struct SpinGrid {
   }
 };
 
+/// The integrated state of a node from its blocks: q_NED_B [x, y, z, w] (normalised on use) and
+/// rate = (h_NED [rad/s], n [rad/s], log torque offset [-], not part of the state). The node's own
+/// roll is in q: y = body +y, psi0 = 0.
+template <typename T>
+SpinState<T> SpinStateFromNode(const T* q, const T* rate) {
+  const Eigen::Quaternion<T> Q = Eigen::Quaternion<T>(q[3], q[0], q[1], q[2]).normalized();
+  const Eigen::Matrix<T, 3, 3> R = Q.toRotationMatrix();
+  SpinState<T> s;
+  s.e = R.col(0);
+  s.y = R.col(1);
+  s.h = Eigen::Matrix<T, 3, 1>(rate[0], rate[1], rate[2]);
+  return s;
+}
+
 /// The integrated motion from a node state over a grid (see the file comment).
 template <typename T>
 class SpinTrack {
@@ -242,6 +258,13 @@ class SpinTrack {
   /// A temporary grid would dangle (the track holds a reference).
   SpinTrack(SpinGrid&&, const SpinState<T>&, const T&, const T*, const T& = T(0.0)) = delete;
 
+  /// The track of a node's blocks (q [x, y, z, w], rate [kSpinNodeRateSize]) under aero: its
+  /// state, spin rate and log torque offset from them.
+  SpinTrack(const SpinGrid& grid, const T* node_q, const T* node_rate, const T* aero)
+      : SpinTrack(grid, SpinStateFromNode(node_q, node_rate), node_rate[kSpinNodeRateN], aero,
+                  node_rate[kSpinNodeRateLogTorque]) {}
+  SpinTrack(SpinGrid&&, const T*, const T*, const T*) = delete;
+
   /// Body -> NED rotation at t [s].
   Mat3 RotationAt(const T& t) const { return Rotation(StateAt(t), n_ * (t - grid_.t0_s)); }
 
@@ -278,20 +301,6 @@ class SpinTrack {
   std::vector<SpinState<T>> rates_;
 };
 
-/// The integrated state of a node from its blocks: q_NED_B [x, y, z, w] (normalised on use) and
-/// rate = (h_NED [rad/s], n [rad/s], log torque offset [-], not part of the state). The node's own
-/// roll is in q: y = body +y, psi0 = 0.
-template <typename T>
-SpinState<T> SpinStateFromNode(const T* q, const T* rate) {
-  const Eigen::Quaternion<T> Q = Eigen::Quaternion<T>(q[3], q[0], q[1], q[2]).normalized();
-  const Eigen::Matrix<T, 3, 3> R = Q.toRotationMatrix();
-  SpinState<T> s;
-  s.e = R.col(0);
-  s.y = R.col(1);
-  s.h = Eigen::Matrix<T, 3, 1>(rate[0], rate[1], rate[2]);
-  return s;
-}
-
 /// A node (q [x, y, z, w], rate [h_NED, n, log torque offset 0]) at time t [s] on the torque-free
 /// closed form.
 inline void NodeFromConing(const ConingParams<double>& params, double t_s, double* q, double* rate) {
@@ -306,9 +315,9 @@ inline void NodeFromConing(const ConingParams<double>& params, double t_s, doubl
   rate[0] = h(0);
   rate[1] = h(1);
   rate[2] = h(2);
-  rate[3] = params.precession_rate_rad_s * std::cos(params.half_cone_rad) +
-            params.relative_spin_rate_rad_s;
-  rate[4] = 0.0;
+  rate[kSpinNodeRateN] = params.precession_rate_rad_s * std::cos(params.half_cone_rad) +
+                         params.relative_spin_rate_rad_s;
+  rate[kSpinNodeRateLogTorque] = 0.0;
 }
 
 /// A node (q, rate) from a track's state at t [s] (double): the body attitude there becomes the
@@ -324,8 +333,8 @@ inline void NodeFromTrack(const SpinTrack<double>& track, double t_s, double* q,
   rate[0] = s.h(0);
   rate[1] = s.h(1);
   rate[2] = s.h(2);
-  rate[3] = track.spin_rate();
-  rate[4] = track.log_torque();
+  rate[kSpinNodeRateN] = track.spin_rate();
+  rate[kSpinNodeRateLogTorque] = track.log_torque();
 }
 
 }  // namespace spinaxis

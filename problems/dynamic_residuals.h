@@ -107,7 +107,7 @@ class SpinTrackTangents {
         if (i != j) w *= (u - (base + i)) / static_cast<double>(j - i);
       out += w * phi_[static_cast<size_t>(base + j)];
     }
-    out.col(kSpinNodeQSize + 3) += e_NED * (t_s - t0_s_);
+    out.col(kSpinNodeQSize + kSpinNodeRateN) += e_NED * (t_s - t0_s_);
     return out;
   }
 
@@ -137,7 +137,7 @@ class SpinTrackCache {
     const std::array<double, kSpinNodeSlots> key = Key(q, rate, aero);
     std::lock_guard<std::mutex> lock(mutex_);
     if (!track_ || key != track_key_) {
-      track_ = std::make_shared<const SpinTrack<double>>(*grid_, SpinStateFromNode(q, rate), rate[3], aero, rate[4]);
+      track_ = std::make_shared<const SpinTrack<double>>(*grid_, q, rate, aero);
       track_key_ = key;
     }
     return track_;
@@ -167,7 +167,7 @@ class SpinTrackCache {
       for (int k = 0; k < kSpinNodeQSize; ++k) qj[k] = SpinNodeJet(q[k], k);
       for (int k = 0; k < kSpinNodeRateSize; ++k) rj[k] = SpinNodeJet(rate[k], kSpinNodeQSize + k);
       for (int k = 0; k < kSpinAeroSize; ++k) aj[k] = SpinNodeJet(aero[k], kSpinAeroSlot + k);
-      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, SpinStateFromNode(qj, rj), rj[3], aj, rj[4]);
+      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, qj, rj, aj);
       tangents_ = std::make_shared<const SpinTrackTangents>(*jet_track_);
       jet_key_ = key;
     }
@@ -228,7 +228,7 @@ class DynamicMagnetometerResidual {
   template <typename T>
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* bias, const T* induced,
                   T* residual) const {
-    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero, node_rate[4]);
+    const SpinTrack<T> track(*grid_, node_q, node_rate, aero);
     return Residuals(track, bias, induced, residual);
   }
 
@@ -395,7 +395,7 @@ class DynamicLunarResidual {
   template <typename T>
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* clock, const T* lunar_mu,
                   T* residual) const {
-    const SpinTrack<T> track(*grid_, SpinStateFromNode(node_q, node_rate), node_rate[3], aero, node_rate[4]);
+    const SpinTrack<T> track(*grid_, node_q, node_rate, aero);
     for (size_t i = 0; i < items_.size(); ++i)
       residual[i] = ItemResidual(items_[i], track.RotationAt(T(items_[i].t_stamp_s) - clock[0]), lunar_mu[0]);
     return true;
@@ -445,9 +445,10 @@ class SpinNodeDefectResidual {
   template <typename T>
   bool operator()(const T* q_i, const T* rate_i, const T* aero, const T* q_j, const T* rate_j,
                   T* residual) const {
-    const SpinTrack<T> track(*grid_, SpinStateFromNode(q_i, rate_i), rate_i[3], aero, rate_i[4]);
+    const SpinTrack<T> track(*grid_, q_i, rate_i, aero);
     const T t_end(grid_->EndTime());
-    Rows(track.RotationAt(t_end), track.StateAt(t_end).h, rate_i[3], rate_i[4], q_j, rate_j, residual);
+    Rows(track.RotationAt(t_end), track.StateAt(t_end).h, rate_i[kSpinNodeRateN], rate_i[kSpinNodeRateLogTorque], q_j,
+         rate_j, residual);
     return true;
   }
 
@@ -463,8 +464,8 @@ class SpinNodeDefectResidual {
     residual[1] = 0.5 * (D(0, 2) - D(2, 0)) / sa_;
     residual[2] = 0.5 * (D(1, 0) - D(0, 1)) / sa_;
     for (int k = 0; k < 3; ++k) residual[3 + k] = (h_int(k) - rate_j[k]) / sh_;
-    residual[6] = (n_i - rate_j[3]) / sn_;
-    residual[7] = (d_i - rate_j[4]) / sd_;
+    residual[6] = (n_i - rate_j[kSpinNodeRateN]) / sn_;
+    residual[7] = (d_i - rate_j[kSpinNodeRateLogTorque]) / sd_;
   }
 
   static ceres::CostFunction* Create(std::shared_ptr<const SpinGrid> grid, double sigma_attitude_rad,
@@ -550,7 +551,8 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<kSpinDefectRows
     const double t_end = cache_->grid()->EndTime();
     if (jacobians == nullptr) {
       const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
-      model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][3], p[1][4], p[3], p[4], residuals);
+      model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][kSpinNodeRateN], p[1][kSpinNodeRateLogTorque],
+                  p[3], p[4], residuals);
       return true;
     }
     constexpr int kQj = kSpinNodeSlots, kRatej = kSpinNodeSlots + kSpinNodeQSize;  // after SpinNodeJet's slots
@@ -569,7 +571,8 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<kSpinDefectRows
     for (int k = 0; k < kSpinNodeQSize; ++k) q_j[k] = J(p[3][k], kQj + k);
     for (int k = 0; k < kSpinNodeRateSize; ++k) rate_j[k] = J(p[4][k], kRatej + k);
     J r[kSpinDefectRows];
-    model_.Rows(R, h, J(p[1][3], kSpinNodeQSize + 3), J(p[1][4], kSpinNodeQSize + 4), q_j, rate_j, r);  // n_i, d_i
+    model_.Rows(R, h, J(p[1][kSpinNodeRateN], kSpinNodeQSize + kSpinNodeRateN),
+                J(p[1][kSpinNodeRateLogTorque], kSpinNodeQSize + kSpinNodeRateLogTorque), q_j, rate_j, r);
     constexpr int kQ = kSpinNodeQSize, kRate = kSpinNodeRateSize;
     for (int row = 0; row < kSpinDefectRows; ++row) {
       residuals[row] = r[row].a;
