@@ -86,16 +86,35 @@ void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Mat
   sol->angle_rms_deg = na == 0 ? NAN : RadToDeg(std::sqrt(a2 / na));
 }
 
-ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iterations, bool sparse) {
+namespace {
+
+// Ends a solve successfully at the first accepted step that lowers the cost by less than
+// min_change (JointSolverControl).
+struct SmallStepStop final : ceres::IterationCallback {
+  explicit SmallStepStop(double min_change) : min_change(min_change) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
+    return it.iteration > 0 && it.step_is_successful && it.cost_change < min_change
+               ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
+               : ceres::SOLVER_CONTINUE;
+  }
+  double min_change;
+};
+
+}  // namespace
+
+ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iterations, bool sparse,
+                                      const JointSolverControl& control) {
   ceres::Solver::Options so;
   so.linear_solver_type = sparse ? ceres::SPARSE_NORMAL_CHOLESKY : ceres::DENSE_NORMAL_CHOLESKY;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  so.initial_trust_region_radius = 1e6;
+  so.initial_trust_region_radius = control.initial_radius;
   so.max_num_iterations = max_iterations;
   so.function_tolerance = 1e-10;
   so.parameter_tolerance = 1e-10;
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
+  SmallStepStop stop(control.min_cost_change);
+  if (control.min_cost_change > 0.0) so.callbacks.push_back(&stop);
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
   return summary;

@@ -102,8 +102,24 @@ SolutionAttitudeRow AttitudeRowWithAxisCovariance(double t_s, const Eigen::Matri
 void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Matrix3d(double)>& rotation_at,
                              const CalibrationBlocks& cal, bool use_lunar_angles, JointSolution* sol);
 
-/// Levenberg-Marquardt with a large initial trust region; dense or sparse normal Cholesky.
-ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iterations, bool sparse);
+/// How a solve starts and stops beyond Ceres's tolerances (RunJointSolver).
+struct JointSolverControl {
+  /// Levenberg-Marquardt's initial trust region radius. A solve from a start near its optimum
+  /// (the dynamic stage's global solves) wants it large: at 1e6 its steps were damped along the
+  /// near-degenerate direction of the common roll, the magnetometer's roll misalignment, the
+  /// clock and the lunar azimuth, and it crept for 10-15 iterations at cost changes of 1e-2 (1e10:
+  /// 2-5 iterations, the same solution). From a rough start (the anchor's hypotheses, the
+  /// growth) a large radius overshoots: 1e8 made the growth diverge on seed 1.
+  double initial_radius = 1e6;
+  /// The solve ends at the first accepted step that lowers the cost by less than this (0: only
+  /// Ceres's tolerances). For the growth's local solves, which the global ones refine: 0.1
+  /// (chi^2 0.2) stopped their 20-iteration creeps, with the same final solution.
+  double min_cost_change = 0.0;
+};
+
+/// Levenberg-Marquardt; dense or sparse normal Cholesky; start and stop per `control`.
+ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iterations, bool sparse,
+                                      const JointSolverControl& control = {});
 
 /// Gaussian priors on the weakly observable calibration terms (c0 nearly free, c1, c2, b1..b9,
 /// the lunar clock and azimuth about the config's), for every calibration block the problem holds.

@@ -52,6 +52,13 @@ constexpr int kNodeTangentSize = 3 + kSpinNodeRateSize;
 // the torque where the integration diverges. (Bounds +-1 with a prior sigma 0.3 cost the
 // mismatch flight's seed 1 0.071 deg against 0.030 with +-3 and 3.)
 constexpr double kMaxLogTorque = 3.0;
+// The largest integration step of an adapted grid (Stage::StepFor) [s].
+constexpr double kMaxStep_s = 0.5;
+// The solves' control (JointSolverControl, measured on seed 1, then the benches unchanged to 3
+// digits): the global ones from a trust region of this radius ...
+constexpr double kWarmStartRadius = 1e10;
+// ... and the growth's local ones stopped at accepted steps below this cost change.
+constexpr double kGrowthMinCostChange = 0.1;
 
 // A node's log torque offset / sigma.
 struct LogTorquePrior {
@@ -126,6 +133,43 @@ class Stage {
     }
     for (size_t k = 0; k < data_.readouts.size(); ++k) iv_[IntervalAt(data_.readouts[k].t_s)].readouts.push_back(k);
     for (size_t k = 0; k < data_.angles.size(); ++k) iv_[IntervalAt(data_.angles[k].t_s)].angles.push_back(k);
+  }
+
+  // The integration step for a motion whose fastest rate in the non-rolling frame is omega
+  // [rad/s]: at most o_.dynamic_step_turn_rad of turn per step, at most kMaxStep_s; the option's
+  // fixed dynamic_step_s when the turn is 0 or omega is not finite.
+  double StepFor(double omega_rad_s) const {
+    if (!(o_.dynamic_step_turn_rad > 0.0) || !(omega_rad_s > 0.0) || !std::isfinite(omega_rad_s))
+      return o_.dynamic_step_s;
+    return std::min(kMaxStep_s, o_.dynamic_step_turn_rad / omega_rad_s);
+  }
+
+  // The fastest rate of node i's motion over its interval [rad/s]: the coning |h|, the restoring
+  // torque's sqrt(kappa) and the damping's kappa delta, at the current torque model and the node's
+  // log torque offset (the modes of the linearised motion lie below |h| + sqrt(kappa)).
+  double FastestRate(size_t i) const {
+    const Node& nd = nodes_[i];
+    std::array<double, kSpinAeroSize> aero = aero_;
+    aero[0] += nd.rate[kSpinNodeRateLogTorque];
+    double kappa = 0.0, damping = 0.0;
+    for (const SpinAeroSample& a : iv_[i].grid->aero) {
+      const SpinTorque<double> t(aero.data(), a);
+      kappa = std::max(kappa, t.kappa);
+      damping = std::max(damping, std::abs(t.damping));
+    }
+    return Eigen::Vector3d(nd.rate[0], nd.rate[1], nd.rate[2]).norm() + std::sqrt(kappa) + damping;
+  }
+
+  // Interval i's grid remade with the step its node's motion asks for (StepFor).
+  void Regrid(size_t i) {
+    const double step = StepFor(FastestRate(i));
+    Interval& v = iv_[i];
+    if (v.grid->steps == std::max(1, static_cast<int>(std::ceil((v.t1 - v.t0) / step - 1e-9)))) return;
+    const auto flow = [this](double t) { return Flow(t); };
+    v.grid = std::make_shared<const SpinGrid>(SpinGrid::Make(v.t0, v.t1, step, flow));
+  }
+  void RegridAll() {
+    for (size_t i = 0; i < iv_.size(); ++i) Regrid(i);
   }
 
   size_t IntervalAt(double t) const {
@@ -263,7 +307,12 @@ class Stage {
     const CalibrationBlocks cal = cal_;
     ceres::Problem p;
     Build(sc, &p);
-    ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2);
+    // The global solves start near their optimum, the growth's local ones are refined later
+    // (JointSolverControl).
+    JointSolverControl control;
+    if (sc.cal_free) control.initial_radius = kWarmStartRadius;
+    else control.min_cost_change = kGrowthMinCostChange;
+    ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2, control);
     if (!r.IsSolutionUsable() || !Plausible()) {
       nodes_ = nodes;
       aero_ = aero;
@@ -543,11 +592,16 @@ class Stage {
   // (it is extrapolated to a lower, denser altitude: measured on 2 of 4 flights with a smaller
   // process noise), the new node is the torque-free continuation instead, and the growth's
   // solve fits the torque with the new interval's data.
-  void ExtendForward(size_t i) { Extend(*iv_[i].grid, i, i + 1, iv_[i].t1); }
+  // The new node's interval is then regridded for its motion (Regrid).
+  void ExtendForward(size_t i) {
+    Extend(*iv_[i].grid, i, i + 1, iv_[i].t1);
+    Regrid(i + 1);
+  }
   void ExtendBackward(size_t i) {
     const auto flow = [this](double t) { return Flow(t); };
-    const SpinGrid back = SpinGrid::Make(iv_[i].t0, iv_[i - 1].t0, o_.dynamic_step_s, flow);
+    const SpinGrid back = SpinGrid::Make(iv_[i].t0, iv_[i - 1].t0, std::abs(iv_[i].grid->step_s), flow);
     Extend(back, i, i - 1, iv_[i - 1].t0);
+    Regrid(i - 1);
   }
   void Extend(const SpinGrid& grid, size_t from, size_t to, double t_s) {
     const Node& nd = nodes_[from];
@@ -618,7 +672,10 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     alo = st.IntervalAt(anchor.t_ref_s);
     ahi = alo + 1;
   }
-  for (size_t i = alo; i < ahi; ++i) NodeFromConing(cone, st.iv_[i].t0, st.nodes_[i].q.data(), st.nodes_[i].rate.data());
+  for (size_t i = alo; i < ahi; ++i) {
+    NodeFromConing(cone, st.iv_[i].t0, st.nodes_[i].q.data(), st.nodes_[i].rate.data());
+    st.Regrid(i);
+  }
   const int stride = std::max(1, o.dynamic_grow_stride);
   auto window = [&](size_t lo, size_t hi, size_t free_lo, size_t free_hi, int s) {
     Scope sc;
@@ -680,6 +737,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   st.log_torque_free_ = o.dynamic_log_torque;
   Scope coarse = active(stride);
   coarse.cal_free = true;
+  st.RegridAll();  // for the torque model fitted by the growth
   st.LowpassPrediction();  // on the growth's track; again before the all-sample solve
   st.Solve(coarse, o.max_iterations);
   stage.Mark("coarse_solve");
@@ -694,6 +752,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   stage.Mark("process_noise");
   Scope all = active(1);
   all.cal_free = true;
+  st.RegridAll();
   st.LowpassPrediction();
   ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
   stage.Mark("all_samples_solve");

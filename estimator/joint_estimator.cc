@@ -319,6 +319,8 @@ void JointOptions::Check() const {
   if (!(misfit_limit >= 1.0)) fail("misfit_limit must be >= 1");
   if (!(dynamic_node_s >= 0.2 && dynamic_node_s <= 60.0)) fail("dynamic_node_s must be in [0.2, 60] s");
   if (!(dynamic_step_s >= 1e-3 && dynamic_step_s <= 0.5)) fail("dynamic_step_s must be in [0.001, 0.5] s");
+  if (!(dynamic_step_turn_rad >= 0.0 && dynamic_step_turn_rad <= 1.0))
+    fail("dynamic_step_turn_rad must be in [0, 1] rad");
   if (!(interval_loss_factor >= 0.0 && std::isfinite(interval_loss_factor))) fail("interval_loss_factor must be finite and >= 0");
   if (!(dynamic_h_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_rad_s_per_sqrt_s)))
     fail("dynamic_h_sigma_rad_s_per_sqrt_s must be finite and > 0");

@@ -91,7 +91,13 @@ struct JointOptions {
   /// torque (models/spin_dynamics.h). Off: the torque-free pieces above.
   bool dynamics = true;
   double dynamic_node_s = 2.0;        ///< node spacing [s]
-  double dynamic_step_s = 0.05;       ///< integration step [s]
+  /// Integration step [s]: of every interval when dynamic_step_turn_rad is 0, else only where
+  /// the motion is not known yet (the layout, before the growth reaches an interval).
+  double dynamic_step_s = 0.05;
+  /// The step of each interval adapted to its node's motion: at most this turn per step at the
+  /// fastest rate in the non-rolling frame, |h| + sqrt(kappa) + kappa delta [rad] (0: the fixed
+  /// dynamic_step_s), and at most 0.5 s.
+  double dynamic_step_turn_rad = 0.0;
   /// Process noise of the node joins: a torque the model lacks moves h = H / I_t by this random
   /// walk [rad/s/sqrt(s)]; the spin rate by the second. With estimate_process_noise the first
   /// is only the start: each join's is then estimated from the data (variance components), and

@@ -116,7 +116,11 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "joint: Cauchy loss on each dynamic interval's magnetometer block, scale^2 = this x its rows (0: none)")
       ->capture_default_str();
   cmd->add_option("--dynamic-step-s", o->joint.dynamic_step_s,
-                  "joint: integration step of the dynamic model [s]")
+                  "joint: integration step of the dynamic model where the motion is not known yet [s]")
+      ->capture_default_str();
+  cmd->add_option("--dynamic-step-turn", o->joint.dynamic_step_turn_rad,
+                  "joint: each interval's step adapted to its motion, this much turn per step at its fastest "
+                  "rate [rad] (0: the fixed --dynamic-step-s everywhere)")
       ->capture_default_str();
   cmd->add_option("--process-h", o->joint.dynamic_h_sigma_rad_s_per_sqrt_s,
                   "joint: random walk of H / I_t at the nodes [rad/s/sqrt(s)] (a torque the model lacks); "
