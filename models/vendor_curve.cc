@@ -65,6 +65,18 @@ VendorCurve::VendorCurve(std::vector<double> field_mG, std::vector<double> volts
     }
   }
 
+  // The segment index by buckets (SegmentOfField): 2 per segment over the field range, each
+  // holding the segment of its lower edge.
+  const std::size_t buckets = 2 * (n - 1);
+  bucket_per_mG_ = static_cast<double>(buckets) / (field_mG_.back() - field_mG_.front());
+  bucket_segment_.resize(buckets);
+  std::size_t seg = 0;
+  for (std::size_t b = 0; b < buckets; ++b) {
+    const double edge = field_mG_.front() + static_cast<double>(b) / bucket_per_mG_;
+    while (seg + 2 < n && field_mG_[seg + 1] <= edge) ++seg;
+    bucket_segment_[b] = seg;
+  }
+
   // Secant slopes and PCHIP node slopes.
   std::vector<double> h(n - 1), delta(n - 1);
   for (std::size_t k = 0; k + 1 < n; ++k) {
@@ -142,11 +154,16 @@ VendorCurve VendorCurve::Linear(double bias_v, double gain_v_per_mG, double rang
 }
 
 std::size_t VendorCurve::SegmentOfField(double field_mG) const {
-  // First node strictly greater than the field, minus one; the last node maps to the last segment.
-  const auto it = std::upper_bound(field_mG_.begin(), field_mG_.end(), field_mG);
-  std::size_t k = static_cast<std::size_t>(it - field_mG_.begin());
-  k = k == 0 ? 0 : k - 1;
-  return std::min(k, field_mG_.size() - 2);
+  // The last node not above the field (at most the last segment's first): from the field's
+  // bucket, a step or two along the nodes (the same index as a binary search, in O(1) on the
+  // dithered curves' uniform 1 mG rows, which the magnetometer residuals look up per sample).
+  const std::size_t last = field_mG_.size() - 2;
+  const double u = (field_mG - field_mG_.front()) * bucket_per_mG_;
+  const std::size_t b = u <= 0.0 ? 0 : std::min(static_cast<std::size_t>(u), bucket_segment_.size() - 1);
+  std::size_t k = bucket_segment_[b];
+  while (k < last && field_mG_[k + 1] <= field_mG) ++k;
+  while (k > 0 && field_mG_[k] > field_mG) --k;
+  return k;
 }
 
 double VendorCurve::SlopeVoltsPerMg(double field_mG) const {

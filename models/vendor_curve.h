@@ -92,6 +92,8 @@ class VendorCurve {
   std::vector<double> field_mG_;        ///< nodes [mG], strictly increasing
   std::vector<double> volts_V_;         ///< values [V], strictly increasing
   std::vector<double> slope_V_per_mG_;  ///< PCHIP node slopes [V/mG]
+  double bucket_per_mG_ = 0.0;          ///< buckets of SegmentOfField's index per mG [1/mG]
+  std::vector<std::size_t> bucket_segment_;  ///< per bucket, the segment of its lower edge
 };
 
 // ---- Template implementation. ----

@@ -2,6 +2,7 @@
 // monotonicity, exact inverse, Jet derivative, saturation flags and table validation.
 #include "models/vendor_curve.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -77,6 +78,38 @@ TEST(VendorCurve, MonotoneWithoutOvershootEvenForAnAlmostFlatSegment) {
         EXPECT_GE(curve.SlopeVoltsPerMg(h), 0.0);
         previous = v;
       }
+    }
+  }
+}
+
+// The Hermite of the segment a binary search picks (the last node not above h, at most the
+// last segment), from the curve's public nodes and slopes: what the bucketed lookup must match.
+double HermiteOnBinarySearchSegment(const VendorCurve& c, double h) {
+  const std::vector<double>& f = c.FieldNodesMg();
+  const std::vector<double>& v = c.VoltsNodes();
+  const std::vector<double>& m = c.NodeSlopesVPerMg();
+  size_t k = static_cast<size_t>(std::upper_bound(f.begin(), f.end(), h) - f.begin());
+  k = std::min(k == 0 ? 0 : k - 1, f.size() - 2);
+  const double dx = f[k + 1] - f[k], s = (h - f[k]) / dx;
+  return (2 * s * s * s - 3 * s * s + 1) * v[k] + (s * s * s - 2 * s * s + s) * dx * m[k] +
+         (-2 * s * s * s + 3 * s * s) * v[k + 1] + (s * s * s - s * s) * dx * m[k + 1];
+}
+
+TEST(VendorCurve, SegmentLookupMatchesABinarySearchOnUnevenAndUniformTables) {
+  // Uneven: spacings from 0.01 to 300 mG, so that many nodes share a bucket and many buckets a
+  // segment; uniform: the dithered curves' 1 mG rows.
+  std::vector<double> field = {-900.0, -600.0, -599.99, -599.98, -599.0, -100.0, -99.5, 0.0, 0.01, 300.0, 301.0, 900.0};
+  std::vector<double> volts;
+  for (size_t i = 0; i < field.size(); ++i) volts.push_back(2.4 + 0.004 * field[i] + 1e-4 * static_cast<double>(i));
+  const VendorCurve uneven(field, volts);
+  const VendorCurve uniform = VendorCurve::Figure19().Dithered(30.0, 16, 1.0);
+  for (const VendorCurve* c : {&uneven, &uniform}) {
+    std::vector<double> probes = c->FieldNodesMg();  // every node exactly, and points between
+    const double lo = c->MinFieldMg(), hi = c->MaxFieldMg();
+    for (int i = 0; i <= 20000; ++i) probes.push_back(lo + (hi - lo) * i / 20000.0);
+    for (double h : probes) {
+      const double expected = HermiteOnBinarySearchSegment(*c, h);
+      EXPECT_NEAR(c->VoltsFromField(h), expected, 1e-12 * (1.0 + std::abs(expected))) << h << " mG";
     }
   }
 }
