@@ -108,12 +108,10 @@ struct SpinState {
   Vec3 y = Vec3(T(0), T(1), T(0));  ///< non-rolling transverse reference, NED, unit, normal to e
   Vec3 h = Vec3(T(0), T(0), T(0));  ///< angular momentum / I_t, NED [rad/s]
 
+  // (Aggregate initialisation throughout: a default-constructed state first fills its members
+  // with the unit axes, which for 14-slot Jets was 3-6% of a reprocess in perf.)
   SpinState Plus(const SpinState& d, const T& scale) const {
-    SpinState s;
-    s.e = e + d.e * scale;
-    s.y = y + d.y * scale;
-    s.h = h + d.h * scale;
-    return s;
+    return SpinState{e + d.e * scale, y + d.y * scale, h + d.h * scale};
   }
   /// e unit; y made normal to e, unit.
   void Orthonormalise() {
@@ -126,11 +124,11 @@ struct SpinState {
 /// d(state)/dt for the torque terms and the flow direction v_hat (NED, unit).
 template <typename T>
 SpinState<T> SpinRates(const SpinState<T>& s, const SpinTorque<T>& torque, const Eigen::Vector3d& v_hat_NED) {
-  SpinState<T> d;
-  d.e = s.h.cross(s.e);
-  d.y = -s.e * s.y.dot(d.e);
-  d.h = s.e.cross(v_hat_NED.template cast<T>()) * torque.kappa - (s.h - s.e * s.e.dot(s.h)) * torque.damping;
-  return d;
+  using Vec3 = Eigen::Matrix<T, 3, 1>;
+  const Vec3 de = s.h.cross(s.e);
+  return SpinState<T>{de, -s.e * s.y.dot(de),
+                      s.e.cross(v_hat_NED.template cast<T>()) * torque.kappa -
+                          (s.h - s.e * s.e.dot(s.h)) * torque.damping};
 }
 
 /// A fixed integration grid t_k = t0 + k step, k = 0..steps, and the flow at every half step.
@@ -216,10 +214,9 @@ class SpinTrack {
       const SpinState<T> k4 = SpinRates(s.Plus(k3, h), torque1, a1.v_hat_NED);
       states_.push_back(s);
       rates_.push_back(k1);
-      SpinState<T> next;
-      next.e = s.e + (k1.e + (k2.e + k3.e) * 2.0 + k4.e) * sixth;
-      next.y = s.y + (k1.y + (k2.y + k3.y) * 2.0 + k4.y) * sixth;
-      next.h = s.h + (k1.h + (k2.h + k3.h) * 2.0 + k4.h) * sixth;
+      SpinState<T> next{s.e + (k1.e + (k2.e + k3.e) * 2.0 + k4.e) * sixth,
+                        s.y + (k1.y + (k2.y + k3.y) * 2.0 + k4.y) * sixth,
+                        s.h + (k1.h + (k2.h + k3.h) * 2.0 + k4.h) * sixth};
       next.Orthonormalise();
       s = next;
       torque0 = torque1;
@@ -247,10 +244,9 @@ class SpinTrack {
     const SpinState<T>& m0 = rates_[static_cast<size_t>(k)];
     const SpinState<T>& m1 = rates_[static_cast<size_t>(k + 1)];
     const double h = grid_.step_s;
-    SpinState<T> s;
-    s.e = p0.e * h00 + m0.e * (h10 * h) + p1.e * h01 + m1.e * (h11 * h);
-    s.y = p0.y * h00 + m0.y * (h10 * h) + p1.y * h01 + m1.y * (h11 * h);
-    s.h = p0.h * h00 + m0.h * (h10 * h) + p1.h * h01 + m1.h * (h11 * h);
+    SpinState<T> s{p0.e * h00 + m0.e * (h10 * h) + p1.e * h01 + m1.e * (h11 * h),
+                   p0.y * h00 + m0.y * (h10 * h) + p1.y * h01 + m1.y * (h11 * h),
+                   p0.h * h00 + m0.h * (h10 * h) + p1.h * h01 + m1.h * (h11 * h)};
     s.Orthonormalise();
     return s;
   }
