@@ -89,15 +89,17 @@ void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Mat
 namespace {
 
 // Ends a solve successfully at the first accepted step that lowers the cost by less than
-// min_change (JointSolverControl).
-struct SmallStepStop final : ceres::IterationCallback {
-  explicit SmallStepStop(double min_change) : min_change(min_change) {}
+// min_cost_change, or after abandon_after iterations at a cost above abandon_cost
+// (JointSolverControl).
+struct EarlyStop final : ceres::IterationCallback {
+  explicit EarlyStop(const JointSolverControl& control) : c(control) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
-    return it.iteration > 0 && it.step_is_successful && it.cost_change < min_change
-               ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
-               : ceres::SOLVER_CONTINUE;
+    const bool small = c.min_cost_change > 0.0 && it.iteration > 0 && it.step_is_successful &&
+                       it.cost_change < c.min_cost_change;
+    const bool hopeless = c.abandon_after > 0 && it.iteration >= c.abandon_after && it.cost > c.abandon_cost;
+    return small || hopeless ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
-  double min_change;
+  JointSolverControl c;
 };
 
 }  // namespace
@@ -113,8 +115,8 @@ ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iteration
   so.parameter_tolerance = 1e-10;
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
-  SmallStepStop stop(control.min_cost_change);
-  if (control.min_cost_change > 0.0) so.callbacks.push_back(&stop);
+  EarlyStop stop(control);
+  if (control.min_cost_change > 0.0 || control.abandon_after > 0) so.callbacks.push_back(&stop);
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
   return summary;

@@ -115,6 +115,10 @@ struct JointSolverControl {
   /// Ceres's tolerances). For the growth's local solves, which the global ones refine: 0.1
   /// (chi^2 0.2) stopped their 20-iteration creeps, with the same final solution.
   double min_cost_change = 0.0;
+  /// The solve ends after `abandon_after` iterations (0: never) if its cost is still above
+  /// abandon_cost: a hypothesis far worse than the best one so far (the anchor's branches).
+  int abandon_after = 0;
+  double abandon_cost = 0.0;
 };
 
 /// Levenberg-Marquardt; dense or sparse normal Cholesky; start and stop per `control`.

@@ -604,9 +604,19 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       BuildProblem(data, as, o, config, scope_of(lay.size(), an, 8), &c.b, &coarse);
       // At most 15 iterations: the right branch converges in ~6; a wrong one ran to the cap of 60
       // (2 s on the whole window) without ever approaching the right one's cost (measured: 4.5e3
-      // against 3.3e5 and 4.1e6 on seed 1).
+      // against 3.3e5 and 4.1e6 on seed 1). One still above kAbandonFactor x the best coarse cost
+      // so far after kAbandonAfter iterations ends there (it keeps that cost for the ranking).
+      constexpr int kAbandonAfter = 5;
+      constexpr double kAbandonFactor = 10.0;
+      joint_detail::JointSolverControl control;
+      for (const Candidate& other : candidates)
+        if (std::isfinite(other.coarse_cost)) {
+          control.abandon_after = kAbandonAfter;
+          control.abandon_cost = control.abandon_cost > 0.0 ? std::min(control.abandon_cost, kAbandonFactor * other.coarse_cost)
+                                                             : kAbandonFactor * other.coarse_cost;
+        }
       const ceres::Solver::Summary s =
-          joint_detail::RunJointSolver(&coarse, std::min(o.max_iterations, 15), false);
+          joint_detail::RunJointSolver(&coarse, std::min(o.max_iterations, 15), false, control);
       if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
       candidates.push_back(std::move(c));
     }
