@@ -169,6 +169,34 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   EXPECT_LT(ev.window.axis_rms_deg, 0.25 * EvaluateAttitude(sim.bundle, pieces.attitude).window.axis_rms_deg);
 }
 
+TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
+  // Window 80-150 s: the ascent's torque at its start, the torque-free coning after. The adapted
+  // steps (0.15 rad of turn at |h| + sqrt(kappa): ~0.2 s in the torque-free part, 4x the fixed
+  // 0.05 s) must not move the solution by more than a small part of its error (0.13 deg RMS here)
+  // or of its sigma. Measured (seed 1): at most 0.0036 deg apart, the sigma 0.061 deg RMS; on
+  // the whole window 0.0016 / 0.0017 deg RMS error fixed / adapted.
+  const SimulationResult sim =
+      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
+  JointOptions o;
+  o.t_begin_s = 80.0;
+  o.t_end_s = 150.0;
+  ASSERT_GT(o.dynamic_step_turn_rad, 0.0);  // adapted by default
+  const JointSolution adapted = SolveJoint(sim.bundle, o);
+  o.dynamic_step_turn_rad = 0.0;
+  const JointSolution fixed = SolveJoint(sim.bundle, o);
+  ASSERT_EQ(adapted.attitude.rows.size(), fixed.attitude.rows.size());
+  double max_diff_rad = 0.0, sigma2 = 0.0;
+  for (size_t k = 0; k < fixed.attitude.rows.size(); ++k) {
+    const Eigen::Vector3d a = adapted.attitude.rows[k].attitude.q_NED_B * Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d f = fixed.attitude.rows[k].attitude.q_NED_B * Eigen::Vector3d::UnitX();
+    max_diff_rad = std::max(max_diff_rad, std::atan2(a.cross(f).norm(), a.dot(f)));
+    sigma2 += std::pow(fixed.attitude.rows[k].sigma_axis_rad, 2);
+  }
+  const double sigma_rms_rad = std::sqrt(sigma2 / static_cast<double>(fixed.attitude.rows.size()));
+  EXPECT_LT(RadToDeg(max_diff_rad), 0.01);
+  EXPECT_LT(max_diff_rad, 0.25 * sigma_rms_rad);
+}
+
 TEST(JointEstimator, SpikesUnderTheMotorLineAreFoundAndReplaced) {
   // 1% of the values spiked by +-0.5 V, under the preset's 50 Hz motor line (up to 0.3 V): a
   // median test does not see them (measured: 10 of ~600 found, residuals 0.022 V); the
@@ -340,6 +368,9 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   EXPECT_THROW(o.Check(), InputError);
   o = JointOptions();
   o.aero_damping_prior_sigma_s = 0.0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.dynamic_step_turn_rad = -0.1;
   EXPECT_THROW(o.Check(), InputError);
   o = JointOptions();
   o.dynamic_log_torque_sigma_per_sqrt_s = 0.0;
