@@ -52,8 +52,11 @@ constexpr int kNodeTangentSize = 3 + kSpinNodeRateSize;
 // the torque where the integration diverges. (Bounds +-1 with a prior sigma 0.3 cost the
 // mismatch flight's seed 1 0.071 deg against 0.030 with +-3 and 3.)
 constexpr double kMaxLogTorque = 3.0;
-// The largest integration step of an adapted grid (Stage::StepFor) [s].
+// The largest and smallest integration steps of an adapted grid (Stage::StepFor) [s]: the
+// smallest bounds the work (2000 steps per 2-s interval) where a solve took the torque model far
+// from the data, as JointOptions bounds dynamic_step_s.
 constexpr double kMaxStep_s = 0.5;
+constexpr double kMinStep_s = 1e-3;
 // The solves' control (JointSolverControl, measured on seed 1, then the benches unchanged to 3
 // digits): the global ones from a trust region of this radius ...
 constexpr double kWarmStartRadius = 1e10;
@@ -136,12 +139,12 @@ class Stage {
   }
 
   // The integration step for a motion whose fastest rate in the non-rolling frame is omega
-  // [rad/s]: at most o_.dynamic_step_turn_rad of turn per step, at most kMaxStep_s; the option's
-  // fixed dynamic_step_s when the turn is 0 or omega is not finite.
+  // [rad/s]: at most o_.dynamic_step_turn_rad of turn per step, within [kMinStep_s, kMaxStep_s];
+  // the option's fixed dynamic_step_s when the turn is 0 or omega is not finite.
   double StepFor(double omega_rad_s) const {
     if (!(o_.dynamic_step_turn_rad > 0.0) || !(omega_rad_s > 0.0) || !std::isfinite(omega_rad_s))
       return o_.dynamic_step_s;
-    return std::min(kMaxStep_s, o_.dynamic_step_turn_rad / omega_rad_s);
+    return std::clamp(o_.dynamic_step_turn_rad / omega_rad_s, kMinStep_s, kMaxStep_s);
   }
 
   // The fastest rate of node i's motion over its interval [rad/s]: the coning |h|, the restoring

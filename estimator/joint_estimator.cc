@@ -608,13 +608,13 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       // so far after kAbandonAfter iterations ends there (it keeps that cost for the ranking).
       constexpr int kAbandonAfter = 5;
       constexpr double kAbandonFactor = 10.0;
+      double best_coarse = INFINITY;
+      for (const Candidate& other : candidates) best_coarse = std::min(best_coarse, other.coarse_cost);
       joint_detail::JointSolverControl control;
-      for (const Candidate& other : candidates)
-        if (std::isfinite(other.coarse_cost)) {
-          control.abandon_after = kAbandonAfter;
-          control.abandon_cost = control.abandon_cost > 0.0 ? std::min(control.abandon_cost, kAbandonFactor * other.coarse_cost)
-                                                             : kAbandonFactor * other.coarse_cost;
-        }
+      if (std::isfinite(best_coarse)) {
+        control.abandon_after = kAbandonAfter;
+        control.abandon_cost = kAbandonFactor * best_coarse;
+      }
       const ceres::Solver::Summary s =
           joint_detail::RunJointSolver(&coarse, std::min(o.max_iterations, 15), false, control);
       if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;

@@ -96,7 +96,7 @@ struct JointOptions {
   double dynamic_step_s = 0.05;
   /// The step of each interval adapted to its node's motion: at most this turn per step at the
   /// fastest rate in the non-rolling frame, |h| + sqrt(kappa) + kappa delta [rad] (0: the fixed
-  /// dynamic_step_s), and at most 0.5 s.
+  /// dynamic_step_s), within [0.001, 0.5] s.
   double dynamic_step_turn_rad = 0.15;
   /// Process noise of the node joins: a torque the model lacks moves h = H / I_t by this random
   /// walk [rad/s/sqrt(s)]; the spin rate by the second. With estimate_process_noise the first

@@ -108,7 +108,9 @@ TEST(Extrema, NoisePointTestKeepsASingleDipFromSplittingARegion) {
   EXPECT_EQ(r1.extrema[5].n_points, target.n_points - 1);
   EXPECT_NEAR(r1.extrema[5].t_s, target.t_s, 1e-3 * kPeriod);
   for (size_t i = 0; i < base.extrema.size(); ++i) {
-    if (i != 5) EXPECT_EQ(r1.extrema[i].n_noise_points, 0u);
+    if (i != 5) {
+      EXPECT_EQ(r1.extrema[i].n_noise_points, 0u);
+    }
   }
   // Two consecutive samples below are a real crossing for the test: the region splits.
   Series two = one;
