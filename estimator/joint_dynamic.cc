@@ -35,6 +35,14 @@ constexpr double kMinHSigma = 5e-7;
 // 1.5x its error on the preset). 20 clean preset flights used 7-10; seed 3 settles (no join
 // changing by 20%) after 13, with the axis errors and sigmas of the 10th pass to 4 digits.
 constexpr int kMaxNoisePasses = 10;
+// The exponent on a strongly narrowing variance factor (below kRelaxedBelow) in the noise
+// estimation's update (1: the plain variance-component step). On every factor below 1, clean seed
+// 1 took 8 passes at 1, 6 at 1.5, 5 at 2 with the same errors to 4 digits, but over 5 mismatch
+// seeds err/sigma went 1.19 -> 1.36 (joins narrowed past their value within the 10 passes). Below
+// 0.1 only: clean seed 1 7 passes; the 20 clean seeds the same bench to 3 digits, mismatch 1.17,
+// damping 1.08 (chi2 0.80 -> 0.95).
+constexpr double kNarrowingRelaxation = 2.0;
+constexpr double kRelaxedBelow = 0.1;
 // The log torque random walk estimated from the data narrows to no less than this [1/sqrt(s)].
 // On a clean flight every join narrows to it, so that it sets what the offsets cost there
 // (measured on clean seed 1: 1e-4 0.0019 deg, err/sigma 0.70; 1e-5 0.0017, 0.73; 1e-6 0.0016,
@@ -373,8 +381,9 @@ class Stage {
   // scope sc, each join's three whitened h rows have residuals e_k and redundancies
   // r_k = 1 - j_k P j_k^T (P the covariance of all free blocks); over the joins within +-5 the
   // variance factor sum e^2 / sum r scales the join's variance (by at most 100 either way per
-  // pass). Where the random walk is wider than the motion needs (a flight the model describes,
-  // whose true process noise is ~0) it narrows, to at least kMinHSigma; where the model lacks a
+  // pass, 1e4 in a strong narrowing: kNarrowingRelaxation). Where the random walk is wider than
+  // the motion needs (a flight the model describes, whose true process noise is ~0) it narrows,
+  // to at least kMinHSigma; where the model lacks a
   // torque (a layered atmosphere) it widens, and the covariance with it. The log torque offset's
   // random walk likewise from each join's row 7, to at least kMinLogTorqueSigma. Returns the
   // largest |log| change of a join's sigma.
@@ -433,7 +442,11 @@ class Stage {
           sr += sred[k];
         }
         if (!(sr > 1e-3) || !std::isfinite(se)) continue;
-        const double factor = std::clamp(se / sr, 1e-2, 1e2);
+        double factor = std::clamp(se / sr, 1e-2, 1e2);
+        // A strong narrowing is over-relaxed (the factor squared, kNarrowingRelaxation): where
+        // the walk is far wider than the motion needs, the factor stays nearly the same pass after
+        // pass, and squaring it reaches the same fixed point (factor 1) in fewer passes.
+        if (factor < kRelaxedBelow) factor = std::pow(factor, kNarrowingRelaxation);
         (*scale)[i] = std::max(old[i] * std::sqrt(factor), floor);
         if ((*scale)[i] > settled) change = std::max(change, std::abs(std::log((*scale)[i] / old[i])));
       }
