@@ -155,6 +155,20 @@ class Stage {
     return std::clamp(o_.dynamic_step_turn_rad / omega_rad_s, kMinStep_s, kMaxStep_s);
   }
 
+  // The largest kappa [1/s^2] and |kappa delta| [1/s] over an interval's flow samples for aero.
+  struct PeakTorque {
+    double kappa = 0.0, damping = 0.0;
+  };
+  static PeakTorque PeakTorqueOver(const Interval& v, const double* aero) {
+    PeakTorque peak;
+    for (const SpinAeroSample& a : v.grid->aero) {
+      const SpinTorque<double> t(aero, a);
+      peak.kappa = std::max(peak.kappa, t.kappa);
+      peak.damping = std::max(peak.damping, std::abs(t.damping));
+    }
+    return peak;
+  }
+
   // The fastest rate of node i's motion over its interval [rad/s]: the coning |h|, the restoring
   // torque's sqrt(kappa) and the damping's kappa delta, at the current torque model and the node's
   // log torque offset (the modes of the linearised motion lie below |h| + sqrt(kappa)).
@@ -162,20 +176,15 @@ class Stage {
     const Node& nd = nodes_[i];
     std::array<double, kSpinAeroSize> aero = aero_;
     aero[0] += nd.rate[kSpinNodeRateLogTorque];
-    double kappa = 0.0, damping = 0.0;
-    for (const SpinAeroSample& a : iv_[i].grid->aero) {
-      const SpinTorque<double> t(aero.data(), a);
-      kappa = std::max(kappa, t.kappa);
-      damping = std::max(damping, std::abs(t.damping));
-    }
-    return Eigen::Vector3d(nd.rate[0], nd.rate[1], nd.rate[2]).norm() + std::sqrt(kappa) + damping;
+    const PeakTorque peak = PeakTorqueOver(iv_[i], aero.data());
+    return Eigen::Vector3d(nd.rate[0], nd.rate[1], nd.rate[2]).norm() + std::sqrt(peak.kappa) + peak.damping;
   }
 
   // Interval i's grid remade with the step its node's motion asks for (StepFor).
   void Regrid(size_t i) {
     const double step = StepFor(FastestRate(i));
     Interval& v = iv_[i];
-    if (v.grid->steps == std::max(1, static_cast<int>(std::ceil((v.t1 - v.t0) / step - 1e-9)))) return;
+    if (v.grid->steps == SpinGrid::StepsFor(v.t0, v.t1, step)) return;
     const auto flow = [this](double t) { return Flow(t); };
     v.grid = std::make_shared<const SpinGrid>(SpinGrid::Make(v.t0, v.t1, step, flow));
   }
@@ -349,9 +358,7 @@ class Stage {
   double LogTorquePriorSigma(size_t i) const {
     if (!log_torque_free_) return 1e-6 * o_.dynamic_log_torque_prior_sigma;
     const Interval& v = iv_[i];
-    double kappa_max = 0.0;
-    for (const SpinAeroSample& a : v.grid->aero) kappa_max = std::max(kappa_max, SpinTorqueRate(aero_.data(), a));
-    const double turn = kappa_max * (v.t1 - v.t0) * (v.t1 - v.t0);
+    const double turn = PeakTorqueOver(v, aero_.data()).kappa * (v.t1 - v.t0) * (v.t1 - v.t0);
     return o_.dynamic_log_torque_prior_sigma * std::clamp(turn / kLogTorqueFreeTurn, 1e-3, 1.0);
   }
 

@@ -141,6 +141,11 @@ struct SpinGrid {
   double TimeAt(int k) const { return t0_s + k * step_s; }
   double EndTime() const { return TimeAt(steps); }
 
+  /// The number of equal steps Make takes from t0 to t1 with |step| <= max_step_s (> 0).
+  static int StepsFor(double t0_s, double t1_s, double max_step_s) {
+    return std::max(1, static_cast<int>(std::ceil(std::abs(t1_s - t0_s) / max_step_s - 1e-9)));
+  }
+
   /// A grid from t0 to t1 (either order) with |step| <= max_step_s, the flow from `flow(t)`.
   /// Throws InputError on non-finite times, t0 == t1 or max_step_s <= 0.
   static SpinGrid Make(double t0_s, double t1_s, double max_step_s,
@@ -153,7 +158,7 @@ struct SpinGrid {
       throw InputError("spin dynamics: more than 1e7 integration steps asked for");
     SpinGrid g;
     g.t0_s = t0_s;
-    g.steps = std::max(1, static_cast<int>(std::ceil(std::abs(t1_s - t0_s) / max_step_s - 1e-9)));
+    g.steps = StepsFor(t0_s, t1_s, max_step_s);
     g.step_s = (t1_s - t0_s) / g.steps;
     g.aero.reserve(static_cast<size_t>(2 * g.steps + 1));
     for (int k = 0; k <= 2 * g.steps; ++k) g.aero.push_back(flow(t0_s + 0.5 * k * g.step_s));
@@ -168,11 +173,7 @@ template <typename T>
 SpinState<T> SpinStateFromNode(const T* q, const T* rate) {
   const Eigen::Quaternion<T> Q = Eigen::Quaternion<T>(q[3], q[0], q[1], q[2]).normalized();
   const Eigen::Matrix<T, 3, 3> R = Q.toRotationMatrix();
-  SpinState<T> s;
-  s.e = R.col(0);
-  s.y = R.col(1);
-  s.h = Eigen::Matrix<T, 3, 1>(rate[0], rate[1], rate[2]);
-  return s;
+  return SpinState<T>{R.col(0), R.col(1), Eigen::Matrix<T, 3, 1>(rate[0], rate[1], rate[2])};
 }
 
 /// The integrated motion from a node state over a grid (see the file comment).

@@ -129,6 +129,19 @@ TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
   EXPECT_LT(trimmed_rms, rigid_rms);
 }
 
+// The preset flight (configs/sim/a09_209_1.yaml) of one seed.
+SimulationResult SimulatePreset(std::uint64_t seed) {
+  return SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", seed);
+}
+
+// The default options on 80-150 s: the ascent's torque at the start, the torque-free coning after.
+JointOptions AscentWindow() {
+  JointOptions o;
+  o.t_begin_s = 80.0;
+  o.t_end_s = 150.0;
+  return o;
+}
+
 TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   // Window 80-150 s: the anchor is 90.2-150 s (trimmed where the torque reaches into it); the
   // dynamic model grows back to 80 s, where the preset's aero torque turns the axis by degrees
@@ -136,11 +149,8 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   // issue 5). Measured (seed 1): 0.13 deg RMS on the window (p95 0.18, err/sigma 0.54: a 70 s
   // window sees little of the field's turn; the whole flight reaches 0.02 deg), exp(aero a1) near
   // the exponential atmosphere's 10 km / 7.2 km = 1.389.
-  const SimulationResult sim =
-      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
-  JointOptions o;
-  o.t_begin_s = 80.0;
-  o.t_end_s = 150.0;
+  const SimulationResult sim = SimulatePreset(1);
+  JointOptions o = AscentWindow();
   const JointSolution sol = SolveJoint(sim.bundle, o);
   ASSERT_TRUE(sol.dynamic);
   EXPECT_TRUE(sol.converged) << sol.termination;
@@ -175,11 +185,8 @@ TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
   // 0.05 s) must not move the solution by more than a small part of its error (0.13 deg RMS here)
   // or of its sigma. Measured (seed 1): at most 0.0036 deg apart, the sigma 0.061 deg RMS; on
   // the whole window 0.0016 / 0.0017 deg RMS error fixed / adapted.
-  const SimulationResult sim =
-      SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 1);
-  JointOptions o;
-  o.t_begin_s = 80.0;
-  o.t_end_s = 150.0;
+  const SimulationResult sim = SimulatePreset(1);
+  JointOptions o = AscentWindow();
   ASSERT_GT(o.dynamic_step_turn_rad, 0.0);  // adapted by default
   const JointSolution adapted = SolveJoint(sim.bundle, o);
   o.dynamic_step_turn_rad = 0.0;
