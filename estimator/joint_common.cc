@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <iterator>
 #include <random>
 
 #include <Eigen/Cholesky>
@@ -13,6 +14,7 @@
 #include <Eigen/SparseCore>
 
 #include "estimator/joint_data.h"
+#include "models/errors.h"
 #include "models/frames.h"
 #include "models/lunar_sensor.h"
 #include "problems/prior_residuals.h"
@@ -485,6 +487,111 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
     observability->weakest.push_back(WeakDirectionText(lambda(i), eig.eigenvectors().col(i), names));
   return scale.asDiagonal() * eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() *
          scale.asDiagonal();
+}
+
+namespace {
+
+// The Jacobian (free columns only) and residuals of `ids`, in that order (none for none: an empty
+// list would have Ceres evaluate every block).
+void EvaluateRows(ceres::Problem* problem, const std::vector<double*>& blocks, int free_cols,
+                  const std::vector<ceres::ResidualBlockId>& ids, Eigen::SparseMatrix<double, Eigen::RowMajor>* J,
+                  std::vector<double>* r) {
+  if (ids.empty()) {
+    J->resize(0, free_cols);
+    r->clear();
+    return;
+  }
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = blocks;
+  eo.apply_loss_function = true;
+  eo.residual_blocks = ids;
+  ceres::CRSMatrix crs;
+  problem->Evaluate(eo, nullptr, r, nullptr, &crs);
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(crs.values.size());
+  for (int row = 0; row < crs.num_rows; ++row)
+    for (int k = crs.rows[row]; k < crs.rows[row + 1]; ++k)
+      if (crs.cols[k] < free_cols) t.emplace_back(row, crs.cols[k], crs.values[k]);
+  J->resize(crs.num_rows, free_cols);
+  J->setFromTriplets(t.begin(), t.end());
+}
+
+}  // namespace
+
+std::vector<Eigen::MatrixXd> ClusterRobustCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
+                                                     const Eigen::MatrixXd& cov, const RobustRows& rows,
+                                                     const std::vector<std::vector<int>>& column_sets) {
+  const int free_cols = static_cast<int>(cov.rows());
+  using RowMajor = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+  RowMajor J;
+  std::vector<double> r;
+  // Clustered rows: the scores g_B = J_B^T r_B as the columns of G (free_cols x clusters).
+  EvaluateRows(problem, blocks, free_cols, rows.clustered, &J, &r);
+  if (static_cast<size_t>(J.rows()) != rows.cluster_of_row.size())
+    throw ComputationError("cluster-robust covariance: " + std::to_string(J.rows()) + " rows, " +
+                           std::to_string(rows.cluster_of_row.size()) + " cluster labels");
+  const int clusters = rows.cluster_of_row.empty() ? 0 : rows.cluster_of_row.back() + 1;
+  std::vector<Eigen::Triplet<double>> g;
+  {
+    Eigen::VectorXd acc = Eigen::VectorXd::Zero(free_cols);
+    std::vector<int> touched;
+    std::vector<char> mark(static_cast<size_t>(free_cols), 0);
+    for (int row = 0; row < J.rows(); ++row) {
+      for (RowMajor::InnerIterator it(J, row); it; ++it) {
+        const int c = static_cast<int>(it.col());
+        if (!mark[static_cast<size_t>(c)]) {
+          mark[static_cast<size_t>(c)] = 1;
+          touched.push_back(c);
+        }
+        acc(c) += it.value() * r[static_cast<size_t>(row)];
+      }
+      const int b = rows.cluster_of_row[static_cast<size_t>(row)];
+      if (row + 1 == J.rows() || rows.cluster_of_row[static_cast<size_t>(row + 1)] != b) {
+        for (int c : touched) {
+          g.emplace_back(c, b, acc(c));
+          acc(c) = 0.0;
+          mark[static_cast<size_t>(c)] = 0;
+        }
+        touched.clear();
+      }
+    }
+  }
+  Eigen::SparseMatrix<double> Gt(clusters, free_cols);  // G^T
+  for (auto& e : g) e = Eigen::Triplet<double>(e.col(), e.row(), e.value());
+  Gt.setFromTriplets(g.begin(), g.end());
+  const Eigen::MatrixXd Y = Gt * cov;  // rows (C g_B)^T
+
+  // Every other block with its information as stated, except the rows `exact` names (zero for
+  // the truth: no error enters through them).
+  std::vector<ceres::ResidualBlockId> all, listed = rows.clustered, stated;
+  problem->GetResidualBlocks(&all);
+  std::sort(all.begin(), all.end());
+  std::sort(listed.begin(), listed.end());
+  std::set_difference(all.begin(), all.end(), listed.begin(), listed.end(), std::back_inserter(stated));
+  EvaluateRows(problem, blocks, free_cols, stated, &J, &r);
+  {
+    std::vector<std::pair<ceres::ResidualBlockId, int>> exact = rows.exact;
+    std::sort(exact.begin(), exact.end());
+    Eigen::VectorXd keep = Eigen::VectorXd::Ones(J.rows());
+    int row = 0;
+    for (ceres::ResidualBlockId id : stated) {
+      const int m = problem->GetCostFunctionForResidualBlock(id)->num_residuals();
+      auto it = std::lower_bound(exact.begin(), exact.end(), std::make_pair(id, 0));
+      const int k = it != exact.end() && it->first == id ? std::min(it->second, m) : 0;
+      keep.segment(row, k).setZero();
+      row += m;
+    }
+    J = keep.asDiagonal() * J;
+  }
+  const Eigen::MatrixXd Z = J * cov;
+
+  std::vector<Eigen::MatrixXd> out;
+  out.reserve(column_sets.size());
+  for (const std::vector<int>& S : column_sets) {
+    const Eigen::MatrixXd YS = Y(Eigen::all, S), ZS = Z(Eigen::all, S);
+    out.push_back(YS.transpose() * YS + ZS.transpose() * ZS);
+  }
+  return out;
 }
 
 }  // namespace spinaxis::joint_detail

@@ -142,4 +142,26 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
                                   const std::vector<double*>& constant_blocks,
                                   const std::vector<std::string>& names, Observability* observability);
 
+/// The rows of a cluster-robust covariance (ClusterRobustCovariance) by kind.
+struct RobustRows {
+  /// Data blocks evaluated in this order, their rows numbered consecutively; cluster_of_row
+  /// gives each row's cluster (non-decreasing, from 0).
+  std::vector<ceres::ResidualBlockId> clustered;
+  std::vector<int> cluster_of_row;
+  /// Blocks whose first rows (second: how many) are exact for the truth: a constraint the solver
+  /// holds softly (the attitude's continuity at a join), whose residual the truth makes zero, so
+  /// that no error enters through them. They shape C but add nothing to M.
+  std::vector<std::pair<ceres::ResidualBlockId, int>> exact;
+};
+
+/// Cluster-robust ("sandwich") covariance blocks: C M C restricted to each of `column_sets`
+/// (tangent columns of `blocks`, as in TangentCovariance), C = `cov` (the model covariance,
+/// (J^T J)^-1). M = sum_B g_B g_B^T over the clusters (g_B = J_B^T r_B) + J^T J of every other
+/// block's rows (their information as stated: priors, process noise) but the exact ones. Where the residuals are white at their stated sigmas, M =
+/// J^T J on average and C M C = C; where they are correlated within a cluster, or larger than
+/// stated, C M C grows; where their excess lies outside the columns' span it does not count.
+std::vector<Eigen::MatrixXd> ClusterRobustCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
+                                                     const Eigen::MatrixXd& cov, const RobustRows& rows,
+                                                     const std::vector<std::vector<int>>& column_sets);
+
 }  // namespace spinaxis::joint_detail

@@ -221,9 +221,11 @@ class Stage {
     return items;
   }
 
-  // joins (optional): each join's index and residual block.
+  // joins (optional): each join's index and residual block; mags (optional): each interval's
+  // magnetometer block and its index.
   void Build(const Scope& sc, ceres::Problem* p,
-             std::vector<std::pair<size_t, ceres::ResidualBlockId>>* joins = nullptr) {
+             std::vector<std::pair<size_t, ceres::ResidualBlockId>>* joins = nullptr,
+             std::vector<std::pair<size_t, ceres::ResidualBlockId>>* mags = nullptr) {
     const size_t n = nodes_.size();
     std::vector<char> present(n, 0);
     // One track cache per interval, shared by its magnetometer, lunar and defect costs.
@@ -253,8 +255,10 @@ class Stage {
             o_.interval_loss_factor > 0.0
                 ? new ceres::CauchyLoss(std::sqrt(o_.interval_loss_factor * 3.0 * static_cast<double>(samples.size())))
                 : nullptr;
-        p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), loss, nd.q.data(),
-                            nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data());
+        const ceres::ResidualBlockId id =
+            p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), loss,
+                                nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data());
+        if (mags) mags->emplace_back(i, id);
         present[i] = 1;
       }
       std::vector<DynamicLunarItem> items = LunarItems(v);
@@ -799,7 +803,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   // ---- Covariance. ----
   const auto t_cov = Clock::now();
   ceres::Problem final_problem;
-  st.Build(all, &final_problem);
+  std::vector<std::pair<size_t, ceres::ResidualBlockId>> mag_blocks, join_blocks;
+  st.Build(all, &final_problem, &join_blocks, &mag_blocks);
   std::vector<int> node_col;
   const std::vector<double*> blocks = st.FreeBlocks(final_problem, &node_col);
   std::vector<std::string> names;
@@ -833,6 +838,34 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   for (int i = 0; i < kSpinAeroSize; ++i)
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
+  // The attitude blocks' cluster-robust covariance: the magnetometer rows in clusters of
+  // covariance_cluster_s within each interval, the joins' attitude rows (0-2) exact.
+  std::vector<Eigen::MatrixXd> robust;
+  if (o.covariance_cluster_s > 0.0) {
+    RobustRows rows;
+    for (const auto& [i, id] : join_blocks) rows.exact.emplace_back(id, 3);
+    int cluster = -1;
+    for (const auto& [i, id] : mag_blocks) {
+      rows.clustered.push_back(id);
+      const Interval& v = st.iv_[i];
+      long last = -1;
+      for (size_t j = v.mag_begin; j < v.mag_end; ++j) {  // the block's samples (Build, stride 1)
+        if (!(data.mag[j].s.weight > 0.0)) continue;
+        const long b = static_cast<long>(std::floor((data.mag[j].s.t_s - v.t0) / o.covariance_cluster_s));
+        if (b != last) {
+          ++cluster;
+          last = b;
+        }
+        rows.cluster_of_row.insert(rows.cluster_of_row.end(), 3, cluster);
+      }
+    }
+    std::vector<std::vector<int>> sets(n);
+    for (size_t i = 0; i < n; ++i) {
+      for (int c = 0; c < kNodeTangentSize; ++c) sets[i].push_back(node_col[i] + c);
+      for (int c = 0; c < kSpinAeroSize; ++c) sets[i].push_back(aero_col + c);
+    }
+    robust = ClusterRobustCovariance(&final_problem, blocks, cov, rows, sets);
+  }
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
   stage.Mark("covariance");
 
@@ -895,7 +928,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   std::vector<SpinTrack<double>> tracks;
   std::vector<Node> perturbed_nodes;
   std::vector<std::array<double, kSpinAeroSize>> perturbed_aero;
-  Eigen::Matrix<double, kCols, kCols> P;
+  Eigen::Matrix<double, kCols, kCols> P, P_model;
+  bool first_of_interval = false;
   const double hstep = 1e-6;
   for (int k = 0; k < n_out; ++k) {
     const double t = sol->t_begin_s + k * step;
@@ -926,14 +960,23 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       for (int c = 0; c < kSpinAeroSize; ++c) idx.push_back(aero_col + c);
       for (int a = 0; a < kCols; ++a)
         for (int b = 0; b < kCols; ++b) P(a, b) = cov(idx[static_cast<size_t>(a)], idx[static_cast<size_t>(b)]);
-      P *= inflation[i];
+      P_model = P;
+      if (robust.empty()) P *= inflation[i];
+      else P = robust[i];
+      first_of_interval = true;
     }
     const Eigen::Matrix3d R = tracks[0].RotationAt(t);
     const ElAz ref = ElAzFromN(AxisN(R));
     Eigen::Matrix<double, 2, kCols> J;
     for (int c = 0; c < kCols; ++c)
       J.col(c) = AxisTangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t)), ref) / hstep;
-    sol->attitude.rows.push_back(AttitudeRowWithAxisCovariance(t, R, J * P * J.transpose()));
+    const Eigen::Matrix2d P_axis = J * P * J.transpose();
+    if (first_of_interval && !robust.empty()) {
+      const double model = (J * P_model * J.transpose()).trace();
+      sol->piece_covariance_inflation[i] = model > 0.0 ? P_axis.trace() / model : NAN;
+    }
+    first_of_interval = false;
+    sol->attitude.rows.push_back(AttitudeRowWithAxisCovariance(t, R, P_axis));
   }
 
   stage.Mark("attitude");

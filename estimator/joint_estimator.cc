@@ -322,6 +322,7 @@ void JointOptions::Check() const {
   if (!(dynamic_step_turn_rad >= 0.0 && dynamic_step_turn_rad <= 1.0))
     fail("dynamic_step_turn_rad must be in [0, 1] rad");
   if (!(interval_loss_factor >= 0.0 && std::isfinite(interval_loss_factor))) fail("interval_loss_factor must be finite and >= 0");
+  if (!(covariance_cluster_s >= 0.0 && covariance_cluster_s <= 60.0)) fail("covariance_cluster_s must be in [0, 60] s");
   if (!(dynamic_h_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_rad_s_per_sqrt_s)))
     fail("dynamic_h_sigma_rad_s_per_sqrt_s must be finite and > 0");
   if (!(dynamic_n_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_n_sigma_rad_s_per_sqrt_s)))
@@ -1068,7 +1069,8 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                              .Set("use_readout_times", o.use_readout_times)
                              .Set("use_sensor_angles", o.use_sensor_angles)
                              .Set("use_lunar_angles", o.use_lunar_angles)
-                             .Set("readout_timing_sigma_s", o.readout_timing_sigma_s));
+                             .Set("readout_timing_sigma_s", o.readout_timing_sigma_s)
+                             .Set("covariance_cluster_s", o.covariance_cluster_s));
   WriteSummaryJson((fs::path(out_dir) / "summary.json").string(), summary);
 }
 

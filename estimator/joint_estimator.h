@@ -107,6 +107,13 @@ struct JointOptions {
   /// Dynamic model: a Cauchy loss on each interval's magnetometer block with scale^2 = this x its
   /// rows (0: none), so that an interval the model misfits grossly cannot drag the rest.
   double interval_loss_factor = 25.0;
+  /// Dynamic model: the attitude sigmas from a cluster-robust ("sandwich") covariance
+  /// (joint_detail::ClusterRobustCovariance): the magnetometer rows' scores summed over clusters
+  /// of this length within each interval [s], so that residuals correlated within it (the
+  /// low-pass's, a motion the model lacks) count as they scatter, and the joins' attitude
+  /// continuity (a constraint the solver holds softly; exact for the truth) adds no error. 0:
+  /// the model covariance (J^T J)^-1 scaled by each interval's misfit (its RMS / the anchor's)^2.
+  double covariance_cluster_s = 0.25;
   double dynamic_n_sigma_rad_s_per_sqrt_s = 1e-5;
   int dynamic_grow_window = 4;        ///< intervals solved at each growth step
   int dynamic_grow_stride = 4;        ///< every n-th sample in the growth solves
@@ -172,8 +179,10 @@ struct JointSolution {
   double final_cost = 0.0;
   Eigen::Vector3d magnetometer_rms_v = Eigen::Vector3d::Zero();  ///< per axis, used samples [V]
   std::vector<Eigen::Vector3d> piece_magnetometer_rms_v;  ///< the same per piece [V]
-  /// Per piece: the factor its covariance was scaled by for the attitude sigmas, the mean over
-  /// axes of (piece RMS / anchor noise)^2, at least 1 [-].
+  /// Per piece: its attitude covariance as reported over the model's [-]. With the dynamic
+  /// model's cluster-robust covariance (JointOptions::covariance_cluster_s), the ratio of the
+  /// axis variances at the interval's start; else the factor the model covariance was scaled by,
+  /// the mean over axes of (piece RMS / anchor noise)^2, at least 1.
   std::vector<double> piece_covariance_inflation;
   /// The dynamic model: per interval, the process noise of h at its end join as estimated from
   /// the data (EstimateProcessNoise in estimator/joint_dynamic.cc) [rad/s/sqrt(s)]; large where the

@@ -115,6 +115,10 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
   cmd->add_option("--interval-loss", o->joint.interval_loss_factor,
                   "joint: Cauchy loss on each dynamic interval's magnetometer block, scale^2 = this x its rows (0: none)")
       ->capture_default_str();
+  cmd->add_option("--covariance-cluster-s", o->joint.covariance_cluster_s,
+                  "joint: attitude sigmas from the cluster-robust covariance, the magnetometer residuals in clusters of this "
+                  "length [s] (0: the model covariance scaled by each interval's misfit)")
+      ->capture_default_str();
   cmd->add_option("--dynamic-step-s", o->joint.dynamic_step_s,
                   "joint: integration step of the dynamic model where the motion is not known yet [s]")
       ->capture_default_str();

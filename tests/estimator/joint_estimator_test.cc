@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <iostream>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -177,6 +179,47 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   const JointSolution pieces = SolveJoint(sim.bundle, o);
   EXPECT_FALSE(pieces.dynamic);
   EXPECT_LT(ev.window.axis_rms_deg, 0.25 * EvaluateAttitude(sim.bundle, pieces.attitude).window.axis_rms_deg);
+}
+
+// Median over the intervals of the attitude variance reported over the model covariance's.
+double MedianInflation(const JointSolution& sol) {
+  std::vector<double> f = sol.piece_covariance_inflation;
+  std::nth_element(f.begin(), f.begin() + f.size() / 2, f.end());
+  return f[f.size() / 2];
+}
+
+TEST(JointEstimator, CorrelatedNoiseWidensTheRobustSigmas) {
+  // Noise the model does not hold: an AR(1) of 0.004 V (twice the white noise) with a 0.03 s
+  // correlation time on every channel, inside the band of the attitude's signal. Weighted as
+  // white, its information is overstated (measured on seed 1, the whole window: err/sigma 1.73
+  // with the model covariance, chi2 fraction 0.71); the cluster-robust covariance (clusters of
+  // 0.25 s) sees the correlation (1.07). On the clean flight the two agree (the ratio's median
+  // 1.0). Whole window: on 80-150 s the axis sigma is the lunar data's and the priors', and the
+  // magnetometer's noise barely enters it.
+  const SimulationResult clean = SimulatePreset(1);
+  SimulationResult coloured = clean;
+  MagnetometerSamples& mag = coloured.bundle.magnetometer;
+  std::mt19937 gen(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  for (std::vector<double>* ch : {&mag.x_v, &mag.y_v, &mag.z_v}) {
+    double e = 0.0;
+    for (size_t k = 0; k < ch->size(); ++k) {
+      const double rho = k > 0 ? std::exp(-(mag.t_s[k] - mag.t_s[k - 1]) / 0.03) : 0.0;
+      e = rho * e + std::sqrt(1.0 - rho * rho) * 0.004 * unit(gen);
+      (*ch)[k] += e;
+    }
+  }
+  const JointOptions o;
+  const JointSolution a = SolveJoint(clean.bundle, o), b = SolveJoint(coloured.bundle, o);
+  const Evaluation eb = EvaluateAttitude(coloured.bundle, b.attitude);
+  std::cout << "[ measured ] median robust / model variance: clean " << MedianInflation(a) << ", coloured "
+            << MedianInflation(b) << "; coloured err/sigma " << eb.window.error_over_sigma << ", axis RMS "
+            << eb.window.axis_rms_deg << " deg\n";
+  EXPECT_GT(MedianInflation(a), 0.7);
+  EXPECT_LT(MedianInflation(a), 1.5);
+  EXPECT_GT(MedianInflation(b), 2.0);
+  EXPECT_GT(eb.window.error_over_sigma, 0.7);
+  EXPECT_LT(eb.window.error_over_sigma, 1.4);
 }
 
 TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
@@ -381,6 +424,9 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   EXPECT_THROW(o.Check(), InputError);
   o = JointOptions();
   o.dynamic_log_torque_sigma_per_sqrt_s = 0.0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.covariance_cluster_s = -0.1;
   EXPECT_THROW(o.Check(), InputError);
 }
 

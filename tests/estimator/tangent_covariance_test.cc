@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 
 #include "estimator/joint_data.h"
+#include "models/errors.h"
 
 namespace spinaxis {
 namespace {
@@ -475,6 +476,135 @@ TEST(TangentCovariance, LargeRankDeficientProblemFallsBackWithoutCrashing) {
   ASSERT_FALSE(obs.weakest.empty());
   EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p358")) << obs.weakest[0];  // node 51, columns 1, 2
   EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p359")) << obs.weakest[0];
+}
+
+// ---- joint_detail::ClusterRobustCovariance on linear problems with known scatter. ----
+
+// Rows of a linear data set for ClusterRobustCovariance: r = A x - b in residual blocks of
+// `block_rows` rows (one parameter block x), clusters of `cluster_rows` consecutive rows.
+struct RobustCase {
+  std::vector<double> x;
+  ceres::Problem problem;
+  joint_detail::RobustRows rows;
+  Eigen::MatrixXd cov;  // (A^T A)^-1
+  RobustCase(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int block_rows, int cluster_rows) {
+    const Eigen::Index n = A.rows();
+    cov = (A.transpose() * A).inverse();
+    const Eigen::VectorXd xhat = cov * (A.transpose() * b);  // the least-squares solution
+    x.assign(xhat.data(), xhat.data() + xhat.size());
+    for (Eigen::Index r0 = 0; r0 < n; r0 += block_rows) {
+      const Eigen::Index m = std::min<Eigen::Index>(block_rows, n - r0);
+      rows.clustered.push_back(problem.AddResidualBlock(
+          new LinearCost({A.middleRows(r0, m)}, b.segment(r0, m)), nullptr, x.data()));
+    }
+    for (Eigen::Index r = 0; r < n; ++r) rows.cluster_of_row.push_back(static_cast<int>(r / cluster_rows));
+  }
+  Eigen::MatrixXd Robust() {
+    std::vector<int> all(x.size());
+    for (size_t k = 0; k < all.size(); ++k) all[k] = static_cast<int>(k);
+    return joint_detail::ClusterRobustCovariance(&problem, {x.data()}, cov, rows, {all}).at(0);
+  }
+};
+
+// A line a + b t, t in [-1, 1], with white unit noise: the robust covariance is the model's
+// (to its sampling error, 2% for 4000 clusters).
+TEST(ClusterRobustCovariance, WhiteResidualsGiveTheModelCovariance) {
+  const int n = 20000;
+  std::mt19937 gen(11);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  Eigen::MatrixXd A(n, 2);
+  Eigen::VectorXd b(n);
+  for (int k = 0; k < n; ++k) {
+    A(k, 0) = 1.0;
+    A(k, 1) = -1.0 + 2.0 * k / (n - 1);
+    b(k) = noise(gen);
+  }
+  RobustCase c(A, b, 1000, 5);
+  const Eigen::MatrixXd R = c.Robust();
+  std::cout << "[ ratio ] robust / model " << R(0, 0) / c.cov(0, 0) << ", " << R(1, 1) / c.cov(1, 1) << "\n";
+  for (int i = 0; i < 2; ++i) EXPECT_NEAR(R(i, i) / c.cov(i, i), 1.0, 0.08) << i;
+  EXPECT_LT(std::abs(R(0, 1)) / std::sqrt(R(0, 0) * R(1, 1)), 0.08);
+}
+
+// A mean of AR(1) noise (rho 0.8, unit variance): the model's variance 1/n is 9x too small;
+// clusters of 100 rows (the correlation's e-folding is 4.5 rows; the pairs across a cluster's
+// edges, 4% of the variance, are lost) recover the exact variance (1/n^2) sum_k (n - |k|)
+// rho^|k| to their sampling error (7% for 400 clusters); clusters of one row (white) do not.
+TEST(ClusterRobustCovariance, CorrelatedResidualsGiveTheirScatter) {
+  const int n = 40000;
+  const double rho = 0.8;
+  std::mt19937 gen(12);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  Eigen::MatrixXd A = Eigen::MatrixXd::Ones(n, 1);
+  Eigen::VectorXd b(n);
+  b(0) = noise(gen);
+  for (int k = 1; k < n; ++k) b(k) = rho * b(k - 1) + std::sqrt(1.0 - rho * rho) * noise(gen);
+  double exact = n;
+  for (int k = 1; k < n; ++k) exact += 2.0 * (n - k) * std::pow(rho, k);
+  exact /= static_cast<double>(n) * n;
+  RobustCase clustered(A, b, 1000, 100);
+  const double robust = clustered.Robust()(0, 0);
+  std::cout << "[ ratio ] robust / exact variance " << robust / exact << "\n";
+  EXPECT_NEAR(robust / exact, 1.0, 0.25) << "robust " << robust << ", exact " << exact;
+  EXPECT_LT(clustered.cov(0, 0) / exact, 0.2);
+  RobustCase white(A, b, 1000, 1);
+  EXPECT_NEAR(white.Robust()(0, 0) / white.cov(0, 0), 1.0, 0.15);
+}
+
+// Two values, each measured by 4000 unit-noise rows, tied by a soft constraint
+// (x1 - x2) / s with 1 / s^2 = 4000 that the truth meets exactly. The estimator's scatter is
+// C (J_d^T J_d) C, 17% below the model's C; marked exact, the constraint adds nothing to M and
+// the robust covariance finds that scatter; stated, it gives back C.
+TEST(ClusterRobustCovariance, ExactRowsAddNoError) {
+  const int n = 4000;
+  const double w = 4000.0;  // 1 / s^2
+  std::mt19937 gen(13);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  Eigen::VectorXd b1(n), b2(n);
+  for (int k = 0; k < n; ++k) {
+    b1(k) = noise(gen);
+    b2(k) = noise(gen);
+  }
+  Eigen::Matrix2d H;
+  H << n + w, -w, -w, n + w;
+  const Eigen::Matrix2d C = H.inverse();
+  const Eigen::Vector2d xhat = C * Eigen::Vector2d(b1.sum(), b2.sum());
+  const Eigen::Matrix2d scatter = C * (n * Eigen::Matrix2d::Identity()) * C;
+  ASSERT_GT(C(0, 0) / scatter(0, 0), 1.15);
+  for (bool exact : {true, false}) {
+    double x1 = xhat(0), x2 = xhat(1);
+    ceres::Problem problem;
+    joint_detail::RobustRows rows;
+    for (int r0 = 0; r0 < n; r0 += 1000) {
+      rows.clustered.push_back(problem.AddResidualBlock(
+          new LinearCost({Eigen::MatrixXd::Ones(1000, 1)}, b1.segment(r0, 1000)), nullptr, &x1));
+      for (int k = 0; k < 1000; ++k) rows.cluster_of_row.push_back(r0 + k);
+    }
+    for (int r0 = 0; r0 < n; r0 += 1000) {
+      rows.clustered.push_back(problem.AddResidualBlock(
+          new LinearCost({Eigen::MatrixXd::Ones(1000, 1)}, b2.segment(r0, 1000)), nullptr, &x2));
+      for (int k = 0; k < 1000; ++k) rows.cluster_of_row.push_back(n + r0 + k);
+    }
+    const double sw = std::sqrt(w);
+    const ceres::ResidualBlockId tie = problem.AddResidualBlock(
+        new LinearCost({Eigen::MatrixXd::Constant(1, 1, sw), Eigen::MatrixXd::Constant(1, 1, -sw)},
+                       Eigen::VectorXd::Zero(1)),
+        nullptr, &x1, &x2);
+    if (exact) rows.exact.emplace_back(tie, 1);
+    const Eigen::MatrixXd R =
+        joint_detail::ClusterRobustCovariance(&problem, {&x1, &x2}, C, rows, {{0, 1}, {1}}).at(0);
+    const Eigen::Matrix2d expected = exact ? scatter : C;
+    std::cout << "[ ratio ] exact " << exact << ": robust / expected " << R(0, 0) / expected(0, 0) << ", "
+              << R(1, 1) / expected(1, 1) << "\n";
+    for (int i = 0; i < 2; ++i) EXPECT_NEAR(R(i, i) / expected(i, i), 1.0, 0.06) << "exact " << exact << ", " << i;
+  }
+}
+
+TEST(ClusterRobustCovariance, MislabelledRowsAreAComputationError) {
+  Eigen::MatrixXd A = Eigen::MatrixXd::Ones(10, 1);
+  RobustCase c(A, Eigen::VectorXd::Zero(10), 5, 2);
+  c.rows.cluster_of_row.pop_back();
+  EXPECT_THROW(c.Robust(), ComputationError);
 }
 
 }  // namespace
