@@ -4,8 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
-#include <iterator>
 #include <random>
+#include <unordered_map>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -431,7 +431,8 @@ Eigen::MatrixXd NormalMatrix(const ceres::CRSMatrix& crs, int free_cols) {
 
 Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                   const std::vector<double*>& constant_blocks,
-                                  const std::vector<std::string>& names, Observability* observability) {
+                                  const std::vector<std::string>& names, Observability* observability,
+                                  EvaluatedRows* rows) {
   ceres::Problem::EvaluateOptions eo;
   eo.parameter_blocks = blocks;
   int free_cols = 0;
@@ -439,8 +440,18 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
   for (double* b : constant_blocks)
     if (problem->HasParameterBlock(b)) eo.parameter_blocks.push_back(b);
   eo.apply_loss_function = true;
-  ceres::CRSMatrix crs;
-  problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs);
+  ceres::CRSMatrix local;
+  ceres::CRSMatrix& crs = rows ? rows->jacobian : local;
+  if (rows) {
+    problem->GetResidualBlocks(&rows->blocks);
+    rows->first_row.clear();
+    int row = 0;
+    for (ceres::ResidualBlockId id : rows->blocks) {
+      rows->first_row.push_back(row);
+      row += problem->GetCostFunctionForResidualBlock(id)->num_residuals();
+    }
+  }
+  problem->Evaluate(eo, nullptr, rows ? &rows->residuals : nullptr, nullptr, &crs);
   Eigen::MatrixXd M = NormalMatrix(crs, free_cols);  // J^T J, then S, then the covariance
   observability->tangent_size = free_cols;
   observability->weakest.clear();
@@ -489,101 +500,80 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
          scale.asDiagonal();
 }
 
-namespace {
-
-// The Jacobian (free columns only) and residuals of `ids`, in that order (none for none: an empty
-// list would have Ceres evaluate every block).
-void EvaluateRows(ceres::Problem* problem, const std::vector<double*>& blocks, int free_cols,
-                  const std::vector<ceres::ResidualBlockId>& ids, Eigen::SparseMatrix<double, Eigen::RowMajor>* J,
-                  std::vector<double>* r) {
-  if (ids.empty()) {
-    J->resize(0, free_cols);
-    r->clear();
-    return;
-  }
-  ceres::Problem::EvaluateOptions eo;
-  eo.parameter_blocks = blocks;
-  eo.apply_loss_function = true;
-  eo.residual_blocks = ids;
-  ceres::CRSMatrix crs;
-  problem->Evaluate(eo, nullptr, r, nullptr, &crs);
-  std::vector<Eigen::Triplet<double>> t;
-  t.reserve(crs.values.size());
-  for (int row = 0; row < crs.num_rows; ++row)
-    for (int k = crs.rows[row]; k < crs.rows[row + 1]; ++k)
-      if (crs.cols[k] < free_cols) t.emplace_back(row, crs.cols[k], crs.values[k]);
-  J->resize(crs.num_rows, free_cols);
-  J->setFromTriplets(t.begin(), t.end());
-}
-
-}  // namespace
-
-std::vector<Eigen::MatrixXd> ClusterRobustCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
-                                                     const Eigen::MatrixXd& cov, const RobustRows& rows,
+std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, const Eigen::MatrixXd& cov,
+                                                     const RobustRows& rows,
                                                      const std::vector<std::vector<int>>& column_sets) {
   const int free_cols = static_cast<int>(cov.rows());
-  using RowMajor = Eigen::SparseMatrix<double, Eigen::RowMajor>;
-  RowMajor J;
-  std::vector<double> r;
-  // Clustered rows: the scores g_B = J_B^T r_B as the columns of G (free_cols x clusters).
-  EvaluateRows(problem, blocks, free_cols, rows.clustered, &J, &r);
-  if (static_cast<size_t>(J.rows()) != rows.cluster_of_row.size())
-    throw ComputationError("cluster-robust covariance: " + std::to_string(J.rows()) + " rows, " +
-                           std::to_string(rows.cluster_of_row.size()) + " cluster labels");
-  const int clusters = rows.cluster_of_row.empty() ? 0 : rows.cluster_of_row.back() + 1;
+  const ceres::CRSMatrix& J = ev.jacobian;
+  std::unordered_map<ceres::ResidualBlockId, size_t> index;
+  for (size_t b = 0; b < ev.blocks.size(); ++b) index[ev.blocks[b]] = b;
+  const auto find = [&](ceres::ResidualBlockId id) {
+    const auto it = index.find(id);
+    if (it == index.end()) throw ComputationError("cluster-robust covariance: a residual block not evaluated");
+    return it->second;
+  };
+  const auto end_row = [&](size_t b) { return b + 1 < ev.blocks.size() ? ev.first_row[b + 1] : J.num_rows; };
+
+  // Clustered rows: the scores g_B = J_B^T r_B, as the rows of G^T (clusters x free_cols).
+  std::vector<char> in_cluster(ev.blocks.size(), 0);
   std::vector<Eigen::Triplet<double>> g;
-  {
-    Eigen::VectorXd acc = Eigen::VectorXd::Zero(free_cols);
-    std::vector<int> touched;
-    std::vector<char> mark(static_cast<size_t>(free_cols), 0);
-    for (int row = 0; row < J.rows(); ++row) {
-      for (RowMajor::InnerIterator it(J, row); it; ++it) {
-        const int c = static_cast<int>(it.col());
+  Eigen::VectorXd acc = Eigen::VectorXd::Zero(free_cols);
+  std::vector<int> touched;
+  std::vector<char> mark(static_cast<size_t>(free_cols), 0);
+  size_t label = 0;
+  const auto flush = [&](int cluster) {
+    for (int c : touched) {
+      g.emplace_back(cluster, c, acc(c));
+      acc(c) = 0.0;
+      mark[static_cast<size_t>(c)] = 0;
+    }
+    touched.clear();
+  };
+  for (ceres::ResidualBlockId id : rows.clustered) {
+    const size_t b = find(id);
+    in_cluster[b] = 1;
+    for (int row = ev.first_row[b]; row < end_row(b); ++row, ++label) {
+      if (label >= rows.cluster_of_row.size()) break;
+      const int cluster = rows.cluster_of_row[label];
+      if (label > 0 && cluster != rows.cluster_of_row[label - 1]) flush(rows.cluster_of_row[label - 1]);
+      const double r = ev.residuals[static_cast<size_t>(row)];
+      for (int k = J.rows[row]; k < J.rows[row + 1]; ++k) {
+        const int c = J.cols[k];
+        if (c >= free_cols) continue;
         if (!mark[static_cast<size_t>(c)]) {
           mark[static_cast<size_t>(c)] = 1;
           touched.push_back(c);
         }
-        acc(c) += it.value() * r[static_cast<size_t>(row)];
-      }
-      const int b = rows.cluster_of_row[static_cast<size_t>(row)];
-      if (row + 1 == J.rows() || rows.cluster_of_row[static_cast<size_t>(row + 1)] != b) {
-        for (int c : touched) {
-          g.emplace_back(c, b, acc(c));
-          acc(c) = 0.0;
-          mark[static_cast<size_t>(c)] = 0;
-        }
-        touched.clear();
+        acc(c) += J.values[k] * r;
       }
     }
   }
-  Eigen::SparseMatrix<double> Gt(clusters, free_cols);  // G^T
-  for (auto& e : g) e = Eigen::Triplet<double>(e.col(), e.row(), e.value());
+  size_t clustered_rows = 0;
+  for (ceres::ResidualBlockId id : rows.clustered) clustered_rows += static_cast<size_t>(end_row(find(id)) - ev.first_row[find(id)]);
+  if (clustered_rows != rows.cluster_of_row.size())
+    throw ComputationError("cluster-robust covariance: " + std::to_string(clustered_rows) + " rows, " +
+                           std::to_string(rows.cluster_of_row.size()) + " cluster labels");
+  const int clusters = rows.cluster_of_row.empty() ? 0 : rows.cluster_of_row.back() + 1;
+  if (!rows.cluster_of_row.empty()) flush(rows.cluster_of_row.back());
+  Eigen::SparseMatrix<double> Gt(clusters, free_cols);
   Gt.setFromTriplets(g.begin(), g.end());
   const Eigen::MatrixXd Y = Gt * cov;  // rows (C g_B)^T
 
-  // Every other block with its information as stated, except the rows `exact` names (zero for
+  // Every other block's rows with their information as stated, but the exact ones (zero for
   // the truth: no error enters through them).
-  std::vector<ceres::ResidualBlockId> all, listed = rows.clustered, stated;
-  problem->GetResidualBlocks(&all);
-  std::sort(all.begin(), all.end());
-  std::sort(listed.begin(), listed.end());
-  std::set_difference(all.begin(), all.end(), listed.begin(), listed.end(), std::back_inserter(stated));
-  EvaluateRows(problem, blocks, free_cols, stated, &J, &r);
-  {
-    std::vector<std::pair<ceres::ResidualBlockId, int>> exact = rows.exact;
-    std::sort(exact.begin(), exact.end());
-    Eigen::VectorXd keep = Eigen::VectorXd::Ones(J.rows());
-    int row = 0;
-    for (ceres::ResidualBlockId id : stated) {
-      const int m = problem->GetCostFunctionForResidualBlock(id)->num_residuals();
-      auto it = std::lower_bound(exact.begin(), exact.end(), std::make_pair(id, 0));
-      const int k = it != exact.end() && it->first == id ? std::min(it->second, m) : 0;
-      keep.segment(row, k).setZero();
-      row += m;
-    }
-    J = keep.asDiagonal() * J;
+  std::vector<int> skip(ev.blocks.size(), 0);
+  for (const auto& [id, k] : rows.exact) skip[find(id)] = k;
+  std::vector<Eigen::Triplet<double>> u;
+  int stated_rows = 0;
+  for (size_t b = 0; b < ev.blocks.size(); ++b) {
+    if (in_cluster[b]) continue;
+    for (int row = ev.first_row[b] + skip[b]; row < end_row(b); ++row, ++stated_rows)
+      for (int k = J.rows[row]; k < J.rows[row + 1]; ++k)
+        if (J.cols[k] < free_cols) u.emplace_back(stated_rows, J.cols[k], J.values[k]);
   }
-  const Eigen::MatrixXd Z = J * cov;
+  Eigen::SparseMatrix<double> Ju(stated_rows, free_cols);
+  Ju.setFromTriplets(u.begin(), u.end());
+  const Eigen::MatrixXd Z = Ju * cov;
 
   std::vector<Eigen::MatrixXd> out;
   out.reserve(column_sets.size());

@@ -140,12 +140,23 @@ void AddCalibrationPriors(const JointOptions& o, const FlightConfig& config, Cal
 /// covariance). names: one per tangent column (for the weakest directions). Fills *observability.
 Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                   const std::vector<double*>& constant_blocks,
-                                  const std::vector<std::string>& names, Observability* observability);
+                                  const std::vector<std::string>& names, Observability* observability,
+                                  struct EvaluatedRows* rows = nullptr);
+
+/// A problem's weighted residuals and Jacobian (tangent columns, after the loss functions) at
+/// its current values, every residual block in the problem's order (GetResidualBlocks), as
+/// TangentCovariance evaluated them.
+struct EvaluatedRows {
+  ceres::CRSMatrix jacobian;
+  std::vector<double> residuals;
+  std::vector<ceres::ResidualBlockId> blocks;
+  std::vector<int> first_row;  ///< of each block in `blocks`
+};
 
 /// The rows of a cluster-robust covariance (ClusterRobustCovariance) by kind.
 struct RobustRows {
-  /// Data blocks evaluated in this order, their rows numbered consecutively; cluster_of_row
-  /// gives each row's cluster (non-decreasing, from 0).
+  /// Data blocks, their rows numbered consecutively in this order; cluster_of_row gives each
+  /// row's cluster (non-decreasing, from 0).
   std::vector<ceres::ResidualBlockId> clustered;
   std::vector<int> cluster_of_row;
   /// Blocks whose first rows (second: how many) are exact for the truth: a constraint the solver
@@ -155,13 +166,15 @@ struct RobustRows {
 };
 
 /// Cluster-robust ("sandwich") covariance blocks: C M C restricted to each of `column_sets`
-/// (tangent columns of `blocks`, as in TangentCovariance), C = `cov` (the model covariance,
-/// (J^T J)^-1). M = sum_B g_B g_B^T over the clusters (g_B = J_B^T r_B) + J^T J of every other
-/// block's rows (their information as stated: priors, process noise) but the exact ones. Where the residuals are white at their stated sigmas, M =
-/// J^T J on average and C M C = C; where they are correlated within a cluster, or larger than
-/// stated, C M C grows; where their excess lies outside the columns' span it does not count.
-std::vector<Eigen::MatrixXd> ClusterRobustCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
-                                                     const Eigen::MatrixXd& cov, const RobustRows& rows,
+/// (tangent columns, as in TangentCovariance), C = `cov` (the model covariance, (J^T J)^-1) with
+/// `ev` the rows it was computed from. M = sum_B g_B g_B^T over the clusters (g_B = J_B^T r_B)
+/// + J^T J of every other block's rows (their information as stated: priors, process noise)
+/// but the exact ones. Where the residuals are white at their stated sigmas, M = J^T J on
+/// average and C M C = C; where they are correlated within a cluster, or larger than stated,
+/// C M C grows; where their excess lies outside the columns' span it does not count. Throws
+/// ComputationError when a block is not in `ev` or the labels do not match the rows.
+std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, const Eigen::MatrixXd& cov,
+                                                     const RobustRows& rows,
                                                      const std::vector<std::vector<int>>& column_sets);
 
 }  // namespace spinaxis::joint_detail

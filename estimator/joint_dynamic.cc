@@ -823,8 +823,9 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   static_assert(kSpinAeroSize == 4);
   const int cal_col = col + kSpinAeroSize;
   for (const std::string& nm : CalibrationNames()) names.push_back(nm);
-  const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names,
-                                                &sol->observability);
+  EvaluatedRows evaluated;
+  const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names, &sol->observability,
+                                                o.covariance_cluster_s > 0.0 ? &evaluated : nullptr);
   // The torque-free anchor the stage started from, under the names of the pieces' model (sigma
   // NaN: not re-estimated here), so that tools reading the anchor (bench/scipy_joint.py) work.
   sol->parameters.clear();
@@ -864,7 +865,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       for (int c = 0; c < kNodeTangentSize; ++c) sets[i].push_back(node_col[i] + c);
       for (int c = 0; c < kSpinAeroSize; ++c) sets[i].push_back(aero_col + c);
     }
-    robust = ClusterRobustCovariance(&final_problem, blocks, cov, rows, sets);
+    robust = ClusterRobustCovariance(evaluated, cov, rows, sets);
   }
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
   stage.Mark("covariance");

@@ -502,7 +502,11 @@ struct RobustCase {
   Eigen::MatrixXd Robust() {
     std::vector<int> all(x.size());
     for (size_t k = 0; k < all.size(); ++k) all[k] = static_cast<int>(k);
-    return joint_detail::ClusterRobustCovariance(&problem, {x.data()}, cov, rows, {all}).at(0);
+    Observability obs;
+    joint_detail::EvaluatedRows ev;
+    const Eigen::MatrixXd C = joint_detail::TangentCovariance(&problem, {x.data()}, {}, {}, &obs, &ev);
+    EXPECT_LT(RelativeCovarianceError(C, cov), 1e-8);
+    return joint_detail::ClusterRobustCovariance(ev, cov, rows, {all}).at(0);
   }
 };
 
@@ -591,8 +595,10 @@ TEST(ClusterRobustCovariance, ExactRowsAddNoError) {
                        Eigen::VectorXd::Zero(1)),
         nullptr, &x1, &x2);
     if (exact) rows.exact.emplace_back(tie, 1);
-    const Eigen::MatrixXd R =
-        joint_detail::ClusterRobustCovariance(&problem, {&x1, &x2}, C, rows, {{0, 1}, {1}}).at(0);
+    Observability obs;
+    joint_detail::EvaluatedRows ev;
+    joint_detail::TangentCovariance(&problem, {&x1, &x2}, {}, {}, &obs, &ev);
+    const Eigen::MatrixXd R = joint_detail::ClusterRobustCovariance(ev, C, rows, {{0, 1}, {1}}).at(0);
     const Eigen::Matrix2d expected = exact ? scatter : C;
     std::cout << "[ ratio ] exact " << exact << ": robust / expected " << R(0, 0) / expected(0, 0) << ", "
               << R(1, 1) / expected(1, 1) << "\n";
