@@ -318,14 +318,18 @@ void PermuteAndScale(const Eigen::VectorXi& perm, const Eigen::VectorXd& scale, 
 // largest eigenvalue by Lanczos, the `count` smallest eigenpairs by block inverse iteration.
 // Returns true with *M = D S^-1 D (the covariance). Returns false, *M's lower triangle still S,
 // when S is not numerically positive definite (the Cholesky fails, a value is not finite, or
-// lambda_min <= 1e-12 lambda_max): the caller then takes the full eigendecomposition.
+// lambda_min <= 1e-12 lambda_max): the caller then takes the full eigendecomposition. Without
+// `analyse` the eigenpairs are not computed (*lambda_max, *lambda_small, *vectors_small left
+// alone) and lambda_min is only bounded through S^-1's diagonal (1 / lambda_min >= its largest
+// entry, S having a unit diagonal).
 bool FastCovariance(const Eigen::VectorXd& scale, int count, Eigen::MatrixXd* M, double* lambda_max,
-                    Eigen::VectorXd* lambda_small, Eigen::MatrixXd* vectors_small) {
+                    Eigen::VectorXd* lambda_small, Eigen::MatrixXd* vectors_small, bool analyse) {
   const int n = static_cast<int>(M->rows());
   const Eigen::MatrixXd& S = *M;
   for (int j = 0; j < n; ++j)
     if (!S.col(j).tail(n - j).allFinite()) return false;
   auto full_rank = [&]() {
+    if (!analyse) return true;
     *lambda_max = std::max(*lambda_max, lambda_small->maxCoeff());
     return std::isfinite(*lambda_max) && lambda_small->allFinite() && vectors_small->allFinite() &&
            (*lambda_small)(0) > kRankThreshold * *lambda_max;
@@ -354,11 +358,13 @@ bool FastCovariance(const Eigen::VectorXd& scale, int count, Eigen::MatrixXd* M,
         return S_lower.selfadjointView<Eigen::Lower>() * X;
       };
       op.solve = [&llt](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return llt.solve(X); };
-      *lambda_max = LargestEigenvalue(op, n);
-      SmallestEigenpairs(op, n, count, *lambda_max, lambda_small, vectors_small);
+      if (analyse) {
+        *lambda_max = LargestEigenvalue(op, n);
+        SmallestEigenpairs(op, n, count, *lambda_max, lambda_small, vectors_small);
+      }
       if (!full_rank()) return false;
       TakahashiInverse(L, M);  // (P S P^T)^-1, P S P^T = L L^T with (P x)(perm(i)) = x(i)
-      if (M->allFinite()) {
+      if (M->allFinite() && (analyse || M->diagonal().maxCoeff() < 1.0 / kRankThreshold)) {
         PermuteAndScale(llt.permutationP().indices(), scale, M);
         return true;
       }
@@ -373,11 +379,13 @@ bool FastCovariance(const Eigen::VectorXd& scale, int count, Eigen::MatrixXd* M,
   if (llt.info() != Eigen::Success) return false;
   op.times = [&S](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return S.selfadjointView<Eigen::Lower>() * X; };
   op.solve = [&llt](const Eigen::MatrixXd& X) -> Eigen::MatrixXd { return llt.solve(X); };
-  *lambda_max = LargestEigenvalue(op, n);
-  SmallestEigenpairs(op, n, count, *lambda_max, lambda_small, vectors_small);
+  if (analyse) {
+    *lambda_max = LargestEigenvalue(op, n);
+    SmallestEigenpairs(op, n, count, *lambda_max, lambda_small, vectors_small);
+  }
   if (!full_rank()) return false;
   Eigen::MatrixXd S_inv = llt.solve(Eigen::MatrixXd::Identity(n, n));
-  if (!S_inv.allFinite()) return false;
+  if (!S_inv.allFinite() || (!analyse && !(S_inv.diagonal().maxCoeff() < 1.0 / kRankThreshold))) return false;
   S_inv = 0.5 * (S_inv + S_inv.transpose()).eval();
   *M = scale.asDiagonal() * S_inv * scale.asDiagonal();
   return true;
@@ -453,6 +461,9 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
   }
   problem->Evaluate(eo, nullptr, rows ? &rows->residuals : nullptr, nullptr, &crs);
   Eigen::MatrixXd M = NormalMatrix(crs, free_cols);  // J^T J, then S, then the covariance
+  Observability unused;
+  const bool analyse = observability != nullptr;
+  if (!analyse) observability = &unused;
   observability->tangent_size = free_cols;
   observability->weakest.clear();
   if (free_cols == 0) {
@@ -471,8 +482,9 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
     double lmax = 0.0;
     Eigen::VectorXd lambda;
     Eigen::MatrixXd vectors;
-    if (FastCovariance(scale, weakest, &M, &lmax, &lambda, &vectors)) {
+    if (FastCovariance(scale, weakest, &M, &lmax, &lambda, &vectors, analyse)) {
       observability->rank = free_cols;
+      if (!analyse) return M;
       observability->condition = lmax / std::max(lambda(0), 1e-300);
       for (int i = 0; i < weakest; ++i)
         observability->weakest.push_back(WeakDirectionText(lambda(i), vectors.col(i), names));

@@ -137,7 +137,9 @@ void AddCalibrationPriors(const JointOptions& o, const FlightConfig& config, Cal
 /// or the smallest eigenvalue is below 1e-12 x the largest, by the eigendecomposition with those
 /// directions left out (pseudo-inverse). `blocks` are the free
 /// blocks in column order, `constant_blocks` others the problem holds (evaluated, not in the
-/// covariance). names: one per tangent column (for the weakest directions). Fills *observability.
+/// covariance). names: one per tangent column (for the weakest directions). Fills *observability;
+/// nullptr skips the eigen-analysis (rank, condition, weakest directions) where the covariance
+/// alone is wanted (a near-singular J^T J still goes the pseudo-inverse's way).
 Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                   const std::vector<double*>& constant_blocks,
                                   const std::vector<std::string>& names, Observability* observability,

@@ -40,9 +40,19 @@ constexpr int kMaxNoisePasses = 10;
 // 1 took 8 passes at 1, 6 at 1.5, 5 at 2 with the same errors to 4 digits, but over 5 mismatch
 // seeds err/sigma went 1.19 -> 1.36 (joins narrowed past their value within the 10 passes). Below
 // 0.1 only: clean seed 1 7 passes; the 20 clean seeds the same bench to 3 digits, mismatch 1.17,
-// damping 1.08 (chi2 0.80 -> 0.95).
+// damping 1.08 (chi2 0.80 -> 0.95). Below 0.4 (the ascent's h joins narrowed by factors of
+// 0.16-0.36 per pass for 5 passes): the 20 clean seeds 9.1 -> 6.8 passes on average, the same
+// bench to 3 digits; mismatch 0.0307 -> 0.0297 deg, err/sigma 1.10 -> 1.09; damping 0.0147 ->
+// 0.0107 deg, err/sigma 1.14 -> 0.82 (its 10 passes now reach further).
 constexpr double kNarrowingRelaxation = 2.0;
-constexpr double kRelaxedBelow = 0.1;
+constexpr double kRelaxedBelow = 0.4;
+// A join's walk below these multiples of its floor no longer holds the noise estimation's
+// passes up (EstimateProcessNoise). With 10 and 100 against 0 and 10 before, on the 20 clean
+// seeds: 6.8 -> 3.2 passes on average, err/sigma 0.882 -> 0.856 (the offsets' walks stop a
+// little wider), chi2 fraction 0.977 both, the errors the same; mismatch and damping the same to
+// 3 digits (they run the 10 passes on joins above these).
+constexpr double kSettledH = 10.0;
+constexpr double kSettledD = 100.0;
 // The log torque random walk estimated from the data narrows to no less than this [1/sqrt(s)].
 // On a clean flight every join narrows to it, so that it sets what the offsets cost there
 // (measured on clean seed 1: 1e-4 0.0019 deg, err/sigma 0.70; 1e-5 0.0017, 0.73; 1e-6 0.0016,
@@ -407,8 +417,7 @@ class Stage {
     if (joins.empty()) return 0.0;
     std::vector<int> node_col;
     const std::vector<double*> blocks = FreeBlocks(p, &node_col);
-    Observability obs;
-    const Eigen::MatrixXd P = TangentCovariance(&p, blocks, {}, {}, &obs);
+    const Eigen::MatrixXd P = TangentCovariance(&p, blocks, {}, {}, nullptr);  // no observability analysis
     ceres::Problem::EvaluateOptions eo;
     eo.parameter_blocks = blocks;
     for (const auto& j : joins) eo.residual_blocks.push_back(j.second);
@@ -463,11 +472,14 @@ class Stage {
       }
       return change;
     };
-    const double change_h = update(e2, red, kMinHSigma / h_sigma_, 0.0, &h_scale_);
-    // The offsets' walk below 10x its floor holds no pass up: on a clean flight it narrows to the
-    // floor in every join, and that alone had taken passes 8-10 of seed 1 (1.7 s).
+    // A walk narrowing below kSettledH (h) or kSettledD (the offsets) x its floor holds no pass
+    // up: on a clean flight both narrow to their floors in nearly every join, which alone had
+    // taken passes 8-10 of seed 1 (1.7 s) for the offsets, and the last 2-5 passes of the 20
+    // clean seeds for h.
+    const double h_floor = kMinHSigma / h_sigma_;
+    const double change_h = update(e2, red, h_floor, kSettledH * h_floor, &h_scale_);
     const double d_floor = kMinLogTorqueSigma / o_.dynamic_log_torque_sigma_per_sqrt_s;
-    const double change_d = update(e2_d, red_d, d_floor, 10.0 * d_floor, &d_scale_);
+    const double change_d = update(e2_d, red_d, d_floor, kSettledD * d_floor, &d_scale_);
     return std::max(change_h, change_d);
   }
 

@@ -460,6 +460,30 @@ TEST(TangentCovariance, LargeBlockBandedProblemAgreesWithTheEigendecomposition) 
   for (const std::string& w : obs.weakest) std::cout << "[ weakest ] " << w << "\n";
 }
 
+// Without an Observability the eigen-analysis is skipped and the covariance is the same; a
+// rank-deficient problem still goes the pseudo-inverse's way.
+TEST(TangentCovariance, WithoutObservabilityTheCovarianceIsTheSame) {
+  for (bool deficient : {false, true}) {
+    BandedCase c;
+    MakeBanded(&c, deficient);
+    Observability obs;
+    auto t0 = std::chrono::steady_clock::now();
+    const Eigen::MatrixXd with = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, {}, &obs);
+    const double with_s = Seconds(t0);
+    t0 = std::chrono::steady_clock::now();
+    const Eigen::MatrixXd without = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, {}, nullptr);
+    const double without_s = Seconds(t0);
+    std::cout << "[ timing ] deficient " << deficient << ": with the analysis " << with_s << " s, without "
+              << without_s << " s\n";
+    ASSERT_TRUE(without.allFinite());
+    if (deficient) {
+      EXPECT_LT((without - with).cwiseAbs().maxCoeff(), 1e-9 * with.cwiseAbs().maxCoeff());
+    } else {
+      EXPECT_LT(RelativeCovarianceError(without, with), 1e-12);
+    }
+  }
+}
+
 TEST(TangentCovariance, LargeRankDeficientProblemFallsBackWithoutCrashing) {
   BandedCase c;
   MakeBanded(&c, true);
