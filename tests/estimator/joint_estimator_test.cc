@@ -148,9 +148,10 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   // Window 80-150 s: the anchor is 90.2-150 s (trimmed where the torque reaches into it); the
   // dynamic model grows back to 80 s, where the preset's aero torque turns the axis by degrees
   // within seconds (the torque-free pieces reach 8.7 deg RMS on 62.8-90.2 s, closing note of
-  // issue 5). Measured (seed 1): 0.13 deg RMS on the window (p95 0.18, err/sigma 0.54: a 70 s
-  // window sees little of the field's turn; the whole flight reaches 0.02 deg), exp(aero a1) near
-  // the exponential atmosphere's 10 km / 7.2 km = 1.389.
+  // issue 5). Measured (seed 1, f378a91): 0.095 deg RMS on the window (p95 0.13, err/sigma 1.6: a
+  // 70 s window sees little of the field's turn, and seed 1 is the worst of 20, whose pooled
+  // err/sigma on this window is 0.63; the whole flight reaches 0.002 deg), exp(aero a1) near the
+  // exponential atmosphere's 10 km / 7.2 km = 1.389.
   const SimulationResult sim = SimulatePreset(1);
   JointOptions o = AscentWindow();
   const JointSolution sol = SolveJoint(sim.bundle, o);
