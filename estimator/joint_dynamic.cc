@@ -852,11 +852,11 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
   // The attitude blocks' cluster-robust covariance: the magnetometer rows in clusters of
-  // covariance_cluster_s within each interval, the joins' attitude rows (0-2) exact.
+  // covariance_cluster_s within each interval, the joins' attitude rows exact.
   std::vector<Eigen::MatrixXd> robust;
   if (o.covariance_cluster_s > 0.0) {
     RobustRows rows;
-    for (const auto& [i, id] : join_blocks) rows.exact.emplace_back(id, 3);
+    for (const auto& [i, id] : join_blocks) rows.exact.emplace_back(id, kSpinDefectAttitudeRows);
     int cluster = -1;
     for (const auto& [i, id] : mag_blocks) {
       rows.clustered.push_back(id);
@@ -986,7 +986,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     const Eigen::Matrix2d P_axis = J * P * J.transpose();
     if (first_of_interval && !robust.empty()) {
       const double model = (J * P_model * J.transpose()).trace();
-      sol->piece_covariance_inflation[i] = model > 0.0 ? P_axis.trace() / model : NAN;
+      if (model > 0.0) sol->piece_covariance_inflation[i] = P_axis.trace() / model;
     }
     first_of_interval = false;
     sol->attitude.rows.push_back(AttitudeRowWithAxisCovariance(t, R, P_axis));

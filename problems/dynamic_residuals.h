@@ -60,6 +60,7 @@ constexpr int kSpinAeroSlot = kSpinNodeQSize + kSpinNodeRateSize;  ///< aero's f
 constexpr int kSpinNodeJetSize = kSpinNodeSlots + kSpinNodeSlots % 2;
 using SpinNodeJet = ceres::Jet<double, kSpinNodeJetSize>;
 constexpr int kSpinDefectRows = 8;  ///< SpinNodeDefectResidual's rows
+constexpr int kSpinDefectAttitudeRows = 3;  ///< its first rows: the attitude continuity
 
 /// The attitude sensitivities of a SpinNodeJet track at its grid points, for per-sample
 /// Jacobians in doubles: phi[k] (3 x kSpinNodeSlots) is the derivative of the small rotation

@@ -192,11 +192,12 @@ double MedianInflation(const JointSolution& sol) {
 TEST(JointEstimator, CorrelatedNoiseWidensTheRobustSigmas) {
   // Noise the model does not hold: an AR(1) of 0.004 V (twice the white noise) with a 0.03 s
   // correlation time on every channel, inside the band of the attitude's signal. Weighted as
-  // white, its information is overstated (measured on seed 1, the whole window: err/sigma 1.73
-  // with the model covariance, chi2 fraction 0.71); the cluster-robust covariance (clusters of
-  // 0.25 s) sees the correlation (1.07). On the clean flight the two agree (the ratio's median
-  // 1.0). Whole window: on 80-150 s the axis sigma is the lunar data's and the priors', and the
-  // magnetometer's noise barely enters it.
+  // white, its information is overstated; the cluster-robust covariance (clusters of 0.25 s)
+  // sees the correlation. Measured on seed 1, the whole window, with this noise: err/sigma 1.40
+  // with the model covariance (--covariance-cluster-s 0; its variance ratio ~1), 0.99 with the
+  // robust one (ratio 2.6 at the median interval); with another draw of the same noise, 1.73 and
+  // 1.07. On the clean flight the two agree (median ratio 0.99). Whole window: on 80-150 s the
+  // axis sigma is the lunar data's and the priors', and the magnetometer's noise barely enters.
   const SimulationResult clean = SimulatePreset(1);
   SimulationResult coloured = clean;
   MagnetometerSamples& mag = coloured.bundle.magnetometer;
@@ -220,7 +221,7 @@ TEST(JointEstimator, CorrelatedNoiseWidensTheRobustSigmas) {
   EXPECT_LT(MedianInflation(a), 1.5);
   EXPECT_GT(MedianInflation(b), 2.0);
   EXPECT_GT(eb.window.error_over_sigma, 0.7);
-  EXPECT_LT(eb.window.error_over_sigma, 1.4);
+  EXPECT_LT(eb.window.error_over_sigma, 1.3);
 }
 
 TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
