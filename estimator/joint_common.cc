@@ -532,6 +532,15 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
   Eigen::VectorXd acc = Eigen::VectorXd::Zero(free_cols);
   std::vector<int> touched;
   std::vector<char> mark(static_cast<size_t>(free_cols), 0);
+  size_t clustered_rows = 0;
+  for (ceres::ResidualBlockId id : rows.clustered) {
+    const size_t b = find(id);
+    in_cluster[b] = 1;
+    clustered_rows += static_cast<size_t>(end_row(b) - ev.first_row[b]);
+  }
+  if (clustered_rows != rows.cluster_of_row.size())
+    throw ComputationError("cluster-robust covariance: " + std::to_string(clustered_rows) + " rows, " +
+                           std::to_string(rows.cluster_of_row.size()) + " cluster labels");
   size_t label = 0;
   const auto flush = [&](int cluster) {
     for (int c : touched) {
@@ -543,9 +552,7 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
   };
   for (ceres::ResidualBlockId id : rows.clustered) {
     const size_t b = find(id);
-    in_cluster[b] = 1;
     for (int row = ev.first_row[b]; row < end_row(b); ++row, ++label) {
-      if (label >= rows.cluster_of_row.size()) break;
       const int cluster = rows.cluster_of_row[label];
       if (label > 0 && cluster != rows.cluster_of_row[label - 1]) flush(rows.cluster_of_row[label - 1]);
       const double r = ev.residuals[static_cast<size_t>(row)];
@@ -560,11 +567,6 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
       }
     }
   }
-  size_t clustered_rows = 0;
-  for (ceres::ResidualBlockId id : rows.clustered) clustered_rows += static_cast<size_t>(end_row(find(id)) - ev.first_row[find(id)]);
-  if (clustered_rows != rows.cluster_of_row.size())
-    throw ComputationError("cluster-robust covariance: " + std::to_string(clustered_rows) + " rows, " +
-                           std::to_string(rows.cluster_of_row.size()) + " cluster labels");
   const int clusters = rows.cluster_of_row.empty() ? 0 : rows.cluster_of_row.back() + 1;
   if (!rows.cluster_of_row.empty()) flush(rows.cluster_of_row.back());
   Eigen::SparseMatrix<double> Gt(clusters, free_cols);

@@ -851,6 +851,14 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   for (int i = 0; i < kSpinAeroSize; ++i)
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
+  // The covariance columns interval i's attitude depends on: its node's tangent, then the torque
+  // model's.
+  const auto attitude_columns = [&](size_t i) {
+    std::vector<int> idx;
+    for (int c = 0; c < kNodeTangentSize; ++c) idx.push_back(node_col[i] + c);
+    for (int c = 0; c < kSpinAeroSize; ++c) idx.push_back(aero_col + c);
+    return idx;
+  };
   // The attitude blocks' cluster-robust covariance: the magnetometer rows in clusters of
   // covariance_cluster_s within each interval, the joins' attitude rows exact.
   std::vector<Eigen::MatrixXd> robust;
@@ -873,10 +881,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       }
     }
     std::vector<std::vector<int>> sets(n);
-    for (size_t i = 0; i < n; ++i) {
-      for (int c = 0; c < kNodeTangentSize; ++c) sets[i].push_back(node_col[i] + c);
-      for (int c = 0; c < kSpinAeroSize; ++c) sets[i].push_back(aero_col + c);
-    }
+    for (size_t i = 0; i < n; ++i) sets[i] = attitude_columns(i);
     robust = ClusterRobustCovariance(evaluated, cov, rows, sets);
   }
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
@@ -968,9 +973,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
         const Node& nd = perturbed_nodes[static_cast<size_t>(c)];
         tracks.emplace_back(*st.iv_[i].grid, nd.q.data(), nd.rate.data(), perturbed_aero[static_cast<size_t>(c)].data());
       }
-      std::vector<int> idx;
-      for (int c = 0; c < kNodeTangentSize; ++c) idx.push_back(node_col[i] + c);
-      for (int c = 0; c < kSpinAeroSize; ++c) idx.push_back(aero_col + c);
+      const std::vector<int> idx = attitude_columns(i);
       for (int a = 0; a < kCols; ++a)
         for (int b = 0; b < kCols; ++b) P(a, b) = cov(idx[static_cast<size_t>(a)], idx[static_cast<size_t>(b)]);
       P_model = P;

@@ -159,7 +159,8 @@ std::size_t VendorCurve::SegmentOfField(double field_mG) const {
   // dithered curves' uniform 1 mG rows, which the magnetometer residuals look up per sample).
   const std::size_t last = field_mG_.size() - 2;
   const double u = (field_mG - field_mG_.front()) * bucket_per_mG_;
-  const std::size_t b = u <= 0.0 ? 0 : std::min(static_cast<std::size_t>(u), bucket_segment_.size() - 1);
+  const std::size_t top = bucket_segment_.size() - 1;  // (a NaN or infinite u is clamped, never cast)
+  const std::size_t b = !(u > 0.0) ? 0 : u >= static_cast<double>(top) ? top : static_cast<std::size_t>(u);
   std::size_t k = bucket_segment_[b];
   while (k < last && field_mG_[k + 1] <= field_mG) ++k;
   while (k > 0 && field_mG_[k] > field_mG) --k;
