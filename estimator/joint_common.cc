@@ -96,12 +96,20 @@ namespace {
 struct EarlyStop final : ceres::IterationCallback {
   explicit EarlyStop(const JointSolverControl& control) : c(control) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
-    const bool small = c.min_cost_change > 0.0 && it.iteration > 0 && it.step_is_successful &&
-                       it.cost_change < c.min_cost_change;
+    // A rejected step whose model predicted a decrease below min_cost_change too: the solve is
+    // at its optimum, and what it tries is rounding (the all-sample solves of the dynamic stage
+    // spent 2-6 such steps at cost changes of 1e-5 on a cost of 5e4).
+    const double predicted = it.relative_decrease != 0.0 ? it.cost_change / it.relative_decrease : INFINITY;
+    const bool settled = !it.step_is_successful && std::abs(it.cost_change) < c.min_cost_change &&
+                         std::abs(predicted) < c.min_cost_change;
+    const bool small = c.min_cost_change > 0.0 && it.iteration > 0 &&
+                       ((it.step_is_successful && it.cost_change < c.min_cost_change) || settled);
     const bool hopeless = c.abandon_after > 0 && it.iteration >= c.abandon_after && it.cost > c.abandon_cost;
+    if (small) converged = true;
     return small || hopeless ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
   JointSolverControl c;
+  bool converged = false;  // ended on a small cost change (not abandoned)
 };
 
 }  // namespace
@@ -117,10 +125,21 @@ ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iteration
   so.parameter_tolerance = 1e-10;
   so.num_threads = 1;
   so.logging_type = ceres::SILENT;
+  // No projected line search on a problem with bounds (the dynamic stage's log torque offsets):
+  // Ceres's evaluates the gradient, i.e. the whole Jacobian, at every step's end point once more,
+  // which doubled the Jacobian evaluations of every dynamic solve (seed 1: the coarse solve 12
+  // for 5 iterations). The steps stay in the bounds without it (ParameterBlock::Plus clamps).
+  so.max_num_line_search_step_size_iterations = 0;
   EarlyStop stop(control);
   if (control.min_cost_change > 0.0 || control.abandon_after > 0) so.callbacks.push_back(&stop);
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
+  if (stop.converged && summary.termination_type == ceres::USER_SUCCESS) {
+    summary.termination_type = ceres::CONVERGENCE;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "Cost change below %g (JointSolverControl::min_cost_change).", control.min_cost_change);
+    summary.message = buf;
+  }
   return summary;
 }
 

@@ -111,9 +111,11 @@ struct JointSolverControl {
   /// 2-5 iterations, the same solution). From a rough start (the anchor's hypotheses, the
   /// growth) a large radius overshoots: 1e8 made the growth diverge on seed 1.
   double initial_radius = 1e6;
-  /// The solve ends at the first accepted step that lowers the cost by less than this (0: only
-  /// Ceres's tolerances). For the growth's local solves, which the global ones refine: 0.1
-  /// (chi^2 0.2) stopped their 20-iteration creeps, with the same final solution.
+  /// The solve ends at the first accepted step that lowers the cost by less than this, or at a
+  /// rejected one whose predicted and actual changes are both below it (0: only Ceres's
+  /// tolerances). For the growth's local solves, which the global ones refine: 0.1 (chi^2 0.2)
+  /// stopped their 20-iteration creeps, with the same final solution. Such an end is reported as
+  /// ceres::CONVERGENCE.
   double min_cost_change = 0.0;
   /// The solve ends after `abandon_after` iterations (0: never) if its cost is still above
   /// abandon_cost: a hypothesis far worse than the best one so far (the anchor's branches).

@@ -78,6 +78,9 @@ constexpr double kMinStep_s = 1e-3;
 // The solves' control (JointSolverControl, measured on seed 1, then the benches unchanged to 3
 // digits): the global ones from a trust region of this radius ...
 constexpr double kWarmStartRadius = 1e10;
+// ... stopped at a step below this cost change (chi^2 2e-3; JointSolverControl): seed 1's
+// all-sample solves had gone on for 2-6 steps at changes of 1e-5 to 8e-4, the same solution ...
+constexpr double kGlobalMinCostChange = 1e-3;
 // ... and the growth's local ones stopped at accepted steps below this cost change.
 constexpr double kGrowthMinCostChange = 0.1;
 
@@ -344,8 +347,10 @@ class Stage {
     // The global solves start near their optimum, the growth's local ones are refined later
     // (JointSolverControl).
     JointSolverControl control;
-    if (sc.cal_free) control.initial_radius = kWarmStartRadius;
-    else control.min_cost_change = kGrowthMinCostChange;
+    if (sc.cal_free) {
+      control.initial_radius = kWarmStartRadius;
+      control.min_cost_change = kGlobalMinCostChange;
+    } else control.min_cost_change = kGrowthMinCostChange;
     ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2, control);
     if (!r.IsSolutionUsable() || !Plausible()) {
       nodes_ = nodes;

@@ -578,11 +578,16 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   struct Candidate {
     Blocks b;
     double coarse_cost = INFINITY;
+    bool coarse_converged = false;
+    double readout_sigma_g = 0.0;  // from its spin rate
     std::string label;
   };
   // Initialisation on [ta, tb] as the anchor of `lay` (its index an, data as): the ranked
   // hypotheses, each solved on every 8th batch; the best hypotheses_full of them on more. The
   // result in *out, its cost returned (INFINITY: nothing usable).
+  // The hypotheses' solves end at an accepted step that lowers the cost by less than this (chi^2
+  // 0.02): seed 1's best spent its last 2 of 6 iterations on changes of 2e-3 and 6e-6.
+  constexpr double kAnchorMinCostChange = 1e-2;
   auto solve_anchor = [&](double ta, double tb, const std::vector<SegmentBlocks>& lay, size_t an,
                           const std::vector<PieceData>& as, Blocks* out) {
     const JointInitResult init = InitialiseSegment(bundle, env, ta, tb);
@@ -600,7 +605,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       c.label = init.hypotheses[h].label;
       const SegmentBlocks& a = c.b.pieces[an];
       const double spin = std::abs(a.motion[2]) + std::abs(a.motion[1]);
-      data.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
+      c.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
+      data.readout_sigma_g = c.readout_sigma_g;
       ceres::Problem coarse;
       BuildProblem(data, as, o, config, scope_of(lay.size(), an, 8), &c.b, &coarse);
       // At most 15 iterations: the right branch converges in ~6; a wrong one ran to the cap of 60
@@ -612,6 +618,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       double best_coarse = INFINITY;
       for (const Candidate& other : candidates) best_coarse = std::min(best_coarse, other.coarse_cost);
       joint_detail::JointSolverControl control;
+      control.min_cost_change = kAnchorMinCostChange;
       if (std::isfinite(best_coarse)) {
         control.abandon_after = kAbandonAfter;
         control.abandon_cost = kAbandonFactor * best_coarse;
@@ -619,6 +626,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       const ceres::Solver::Summary s =
           joint_detail::RunJointSolver(&coarse, std::min(o.max_iterations, 15), false, control);
       if (s.IsSolutionUsable()) c.coarse_cost = s.final_cost;
+      c.coarse_converged = s.termination_type == ceres::CONVERGENCE;
       candidates.push_back(std::move(c));
     }
     std::sort(candidates.begin(), candidates.end(),
@@ -628,6 +636,17 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     for (int h = 0; h < full_tries; ++h) {
       if (!std::isfinite(candidates[h].coarse_cost)) continue;
       Blocks b = candidates[h].b;
+      data.readout_sigma_g = candidates[h].readout_sigma_g;
+      // The dynamic stage solves the anchor again on its own model, from this one's motion and
+      // calibration: a converged coarse solve (the same samples) is taken as it is.
+      if (dynamics && candidates[h].coarse_converged) {
+        if (candidates[h].coarse_cost < best_cost) {
+          best_cost = candidates[h].coarse_cost;
+          *out = b;
+          sol.hypothesis = candidates[h].label;
+        }
+        continue;
+      }
       ceres::Problem full;
       // The dynamic stage solves all samples again: its anchor is solved on every 8th.
       BuildProblem(data, as, o, config, scope_of(lay.size(), an, dynamics ? 8 : 1), &b, &full);

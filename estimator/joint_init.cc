@@ -93,6 +93,57 @@ double SinusoidResidual(const std::vector<double>& x, const std::vector<double>&
   return std::max(0.0, uu - c.dot(r));
 }
 
+/// The frequency of the grid w_lo, w_lo + step, ... (to w_hi + step / 2) whose sinusoid fit
+/// (SinusoidResidual) leaves the smallest residual. The same sums as SinusoidResidual, with each
+/// sample's cos / sin (w x) carried from one frequency to the next by a rotation through step x
+/// instead of evaluated: the grid over a 240-s anchor (~1900 frequencies x 3800 samples) took
+/// 230 ms with sin and cos at every point. The carried values are evaluated afresh every
+/// kFreshEvery frequencies, so that rounding cannot accumulate.
+double SinusoidGridMinimum(const std::vector<double>& x, const std::vector<double>& u, double w_lo, double w_hi,
+                           double step) {
+  constexpr int kFreshEvery = 128;
+  const size_t n = x.size();
+  std::vector<double> c(n), s(n), cd(n), sd(n);
+  double sum_u = 0.0, uu = 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    cd[i] = std::cos(step * x[i]);
+    sd[i] = std::sin(step * x[i]);
+    sum_u += u[i];
+    uu += u[i] * u[i];
+  }
+  double best_w = w_lo, best_ss = std::numeric_limits<double>::infinity();
+  int k = 0;
+  for (double w = w_lo; w <= w_hi + 0.5 * step; w = w_lo + (++k) * step) {
+    if (k % kFreshEvery == 0)
+      for (size_t i = 0; i < n; ++i) {
+        c[i] = std::cos(w * x[i]);
+        s[i] = std::sin(w * x[i]);
+      }
+    double sc = 0.0, ss_ = 0.0, scc = 0.0, scs = 0.0, sss = 0.0, suc = 0.0, sus = 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      const double ci = c[i], si = s[i];
+      sc += ci;
+      ss_ += si;
+      scc += ci * ci;
+      scs += ci * si;
+      sss += si * si;
+      suc += u[i] * ci;
+      sus += u[i] * si;
+      c[i] = ci * cd[i] - si * sd[i];
+      s[i] = si * cd[i] + ci * sd[i];
+    }
+    Eigen::Matrix3d N;
+    N << static_cast<double>(n), sc, ss_, sc, scc, scs, ss_, scs, sss;
+    const Eigen::Vector3d r(sum_u, suc, sus);
+    const double res = std::max(0.0, uu - N.ldlt().solve(r).dot(r));
+    if (res < best_ss) {
+      best_ss = res;
+      best_w = w;
+    }
+  }
+  return best_w;
+}
+
 /// One (alpha, beta_H) branch with its spin fit.
 struct Branch {
   double alpha = 0.0, beta = 0.0;
@@ -232,14 +283,7 @@ AxialFit FitAxialSinusoid(const std::vector<double>& t_s, const std::vector<doub
     xg = x;
     ug = u;
   }
-  double best_w = w_lo, best_ss = std::numeric_limits<double>::infinity();
-  for (double w = w_lo; w <= w_hi + 0.5 * step; w += step) {
-    const double ss = SinusoidResidual(xg, ug, w, nullptr);
-    if (ss < best_ss) {
-      best_ss = ss;
-      best_w = w;
-    }
-  }
+  const double best_w = SinusoidGridMinimum(xg, ug, w_lo, w_hi, step);
   // Golden section on [best - step, best + step].
   double a = std::max(w_lo * 0.5, best_w - step), b = best_w + step;
   const double gr = 0.5 * (std::sqrt(5.0) - 1.0);
