@@ -531,6 +531,106 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
          scale.asDiagonal();
 }
 
+double SelectedCovariance::operator()(int a, int b) const {
+  const int n = size();
+  if (!ok_ || a < 0 || b < 0 || a >= n || b >= n)
+    throw ComputationError("selected covariance: entry (" + std::to_string(a) + ", " + std::to_string(b) +
+                           ") outside the " + std::to_string(n) + " columns");
+  int i = perm_(a), j = perm_(b);
+  if (i < j) std::swap(i, j);
+  const auto first = inner_.begin() + outer_[static_cast<size_t>(j)];
+  const auto last = inner_.begin() + outer_[static_cast<size_t>(j) + 1];
+  const auto it = std::lower_bound(first, last, i);
+  if (it == last || *it != i)
+    throw ComputationError("selected covariance: entry (" + std::to_string(a) + ", " + std::to_string(b) +
+                           ") is not on the factor's pattern");
+  return scale_(a) * scale_(b) * value_[static_cast<size_t>(it - inner_.begin())];
+}
+
+SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks) {
+  SelectedCovariance out;
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = blocks;
+  eo.apply_loss_function = true;
+  int n = 0;
+  for (double* b : blocks) n += problem->ParameterBlockTangentSize(b);
+  if (n == 0) return out;
+  ceres::CRSMatrix crs;
+  problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs);
+  const Eigen::MatrixXd M = NormalMatrix(crs, n);
+  out.scale_ = M.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  // S's lower triangle, sparse, as FastCovariance's sparse path takes it.
+  Eigen::VectorXi column_nonzeros = Eigen::VectorXi::Zero(n);
+  double lower_nonzeros = 0.0;
+  for (int j = 0; j < n; ++j) {
+    if (!M.col(j).tail(n - j).allFinite()) return out;
+    for (int i = j; i < n; ++i) column_nonzeros(j) += M(i, j) != 0.0;
+    lower_nonzeros += column_nonzeros(j);
+  }
+  if (lower_nonzeros > 0.1 * n * static_cast<double>(n) + n) return out;
+  Eigen::SparseMatrix<double> S_lower(n, n);
+  S_lower.reserve(column_nonzeros);
+  for (int j = 0; j < n; ++j)
+    for (int i = j; i < n; ++i)
+      if (M(i, j) != 0.0) S_lower.insert(i, j) = out.scale_(i) * M(i, j) * out.scale_(j);
+  S_lower.makeCompressed();
+  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt(S_lower);
+  if (llt.info() != Eigen::Success) return out;
+  const Eigen::SparseMatrix<double>& L = llt.matrixL().nestedExpression();
+  if (!TakahashiLayout(L)) return out;
+  out.perm_ = llt.permutationP().indices();
+  // The pattern with each column's rows sorted (the diagonal first), L's values along.
+  out.outer_.assign(L.outerIndexPtr(), L.outerIndexPtr() + n + 1);
+  out.inner_.resize(static_cast<size_t>(out.outer_.back()));
+  std::vector<double> l(out.inner_.size());
+  {
+    std::vector<std::pair<int, double>> col;
+    for (int j = 0; j < n; ++j) {
+      col.clear();
+      for (int q = L.outerIndexPtr()[j]; q < L.outerIndexPtr()[j + 1]; ++q)
+        col.emplace_back(L.innerIndexPtr()[q], L.valuePtr()[q]);
+      std::sort(col.begin(), col.end());
+      for (size_t k = 0; k < col.size(); ++k) {
+        out.inner_[static_cast<size_t>(out.outer_[j]) + k] = col[k].first;
+        l[static_cast<size_t>(out.outer_[j]) + k] = col[k].second;
+      }
+    }
+  }
+  // Z = (L L^T)^-1 on the pattern, columns from the last: with r the rows below j of column j,
+  //   Z(r, j) = -Z(r, r) L(r, j) / L(j, j),  Z(j, j) = (1 / L(j, j) - L(r, j)^T Z(r, j)) / L(j, j),
+  // where Z(r, r) is on the pattern (the factor's pattern is chordal) and already found.
+  out.value_.assign(out.inner_.size(), 0.0);
+  std::vector<int> slot(static_cast<size_t>(n), -1);  // row -> position in the column being gathered
+  Eigen::MatrixXd Zrr;
+  Eigen::VectorXd lr, zr;
+  for (int j = n - 1; j >= 0; --j) {
+    const int begin = out.outer_[j] + 1, end = out.outer_[j + 1], m = end - begin;
+    const double ljj = l[static_cast<size_t>(begin - 1)];
+    lr.resize(m);
+    Zrr.resize(m, m);
+    for (int p = 0; p < m; ++p) {
+      lr(p) = l[static_cast<size_t>(begin + p)];
+      slot[static_cast<size_t>(out.inner_[static_cast<size_t>(begin + p)])] = p;
+    }
+    for (int q = 0; q < m; ++q) {  // column k = r_q of Z: its rows below k that are in r
+      const int k = out.inner_[static_cast<size_t>(begin + q)];
+      Zrr(q, q) = out.value_[static_cast<size_t>(out.outer_[k])];
+      for (int t = out.outer_[k] + 1; t < out.outer_[k + 1]; ++t) {
+        const int p = slot[static_cast<size_t>(out.inner_[static_cast<size_t>(t)])];
+        if (p >= 0) Zrr(p, q) = Zrr(q, p) = out.value_[static_cast<size_t>(t)];
+      }
+    }
+    for (int p = 0; p < m; ++p) slot[static_cast<size_t>(out.inner_[static_cast<size_t>(begin + p)])] = -1;
+    zr = -(Zrr * lr) / ljj;
+    for (int p = 0; p < m; ++p) out.value_[static_cast<size_t>(begin + p)] = zr(p);
+    const double zjj = (1.0 / ljj - lr.dot(zr)) / ljj;
+    if (!std::isfinite(zjj) || !(zjj < 1.0 / kRankThreshold)) return out;  // near-singular: not ok
+    out.value_[static_cast<size_t>(begin - 1)] = zjj;
+  }
+  out.ok_ = true;
+  return out;
+}
+
 std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, const Eigen::MatrixXd& cov,
                                                      const RobustRows& rows,
                                                      const std::vector<std::vector<int>>& column_sets) {

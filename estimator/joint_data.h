@@ -147,6 +147,34 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
                                   const std::vector<std::string>& names, Observability* observability,
                                   struct EvaluatedRows* rows = nullptr);
 
+/// The entries of the tangent covariance (J^T J)^-1 on the pattern of J^T J's sparse Cholesky
+/// factor (which holds every pair of columns sharing a Jacobian row), by the selected
+/// (Takahashi) inverse: for a caller that reads only j P j^T of single rows, as the variance
+/// components' redundancies do. Costs about sum_j |L col j|^2 (a few ms on a whole-window dynamic
+/// problem, against ~50 ms for the full inverse of its 1328 columns).
+class SelectedCovariance {
+ public:
+  /// False when J^T J was not numerically positive definite, or not sparse enough for the
+  /// sparse factor (at most 20% nonzero): the caller takes TangentCovariance instead.
+  bool ok() const { return ok_; }
+  int size() const { return static_cast<int>(scale_.size()); }
+  /// P(a, b) [tangent columns, as TangentCovariance's]; ComputationError for a pair off the
+  /// pattern (two columns that share no Jacobian row may still be on it through fill-in).
+  double operator()(int a, int b) const;
+
+ private:
+  friend SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks);
+  bool ok_ = false;
+  Eigen::VectorXi perm_;      // S's column a is column perm_(a) of the factor's P S P^T
+  Eigen::VectorXd scale_;     // Jacobi scaling: S = D J^T J D, D = diag(scale_)
+  std::vector<int> outer_;    // the factor's pattern (compressed columns, rows sorted ascending,
+  std::vector<int> inner_;    // the diagonal first) with (P S P^T)^-1 on it
+  std::vector<double> value_;
+};
+
+/// SelectedCovariance of `blocks` (all free; residuals after their loss functions).
+SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks);
+
 /// A problem's weighted residuals and Jacobian (tangent columns, after the loss functions) at
 /// its current values, every residual block in the problem's order (GetResidualBlocks), as
 /// TangentCovariance evaluated them.

@@ -81,8 +81,11 @@ constexpr double kWarmStartRadius = 1e10;
 // ... stopped at a step below this cost change (chi^2 2e-3; JointSolverControl): seed 1's
 // all-sample solves had gone on for 2-6 steps at changes of 1e-5 to 8e-4, the same solution ...
 constexpr double kGlobalMinCostChange = 1e-3;
-// ... and the growth's local ones stopped at accepted steps below this cost change.
-constexpr double kGrowthMinCostChange = 0.1;
+// ... and the growth's local ones stopped at accepted steps below this cost change: the global
+// ones refine them (0.1 until session 9; 1: seed 1's growth 0.85 -> 0.60 s, the benches the same
+// to 3 digits; 3 intervals per local solve instead of 4 (dynamic_grow_window) were as fast on
+// seed 1, not benched; 2 lost the phase).
+constexpr double kGrowthMinCostChange = 1.0;
 
 // A node's log torque offset / sigma.
 struct LogTorquePrior {
@@ -422,7 +425,13 @@ class Stage {
     if (joins.empty()) return 0.0;
     std::vector<int> node_col;
     const std::vector<double*> blocks = FreeBlocks(p, &node_col);
-    const Eigen::MatrixXd P = TangentCovariance(&p, blocks, {}, {}, nullptr);  // no observability analysis
+    // The redundancies read P only where two columns share a row: the selected inverse, or the
+    // full one where the sparse factor does not apply (TangentCovariance's pseudo-inverse).
+    const SelectedCovariance selected = SelectedTangentCovariance(&p, blocks);
+    Eigen::MatrixXd P_full;
+    if (!selected.ok()) P_full = TangentCovariance(&p, blocks, {}, {}, nullptr);  // no observability analysis
+    const int cols = selected.ok() ? selected.size() : static_cast<int>(P_full.rows());
+    const auto P = [&](int a, int b) { return selected.ok() ? selected(a, b) : P_full(a, b); };
     ceres::Problem::EvaluateOptions eo;
     eo.parameter_blocks = blocks;
     for (const auto& j : joins) eo.residual_blocks.push_back(j.second);
@@ -436,7 +445,8 @@ class Stage {
       double jpj = 0.0;
       for (int a = J.rows[row]; a < J.rows[row + 1]; ++a)
         for (int b = J.rows[row]; b < J.rows[row + 1]; ++b)
-          if (J.cols[a] < P.rows() && J.cols[b] < P.rows()) jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];
+          if (J.cols[a] < cols && J.cols[b] < cols && J.values[a] != 0.0 && J.values[b] != 0.0)
+            jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];  // (a block's zeros are stored too)
       return std::clamp(1.0 - jpj, 0.0, 1.0);
     };
     for (size_t k = 0; k < joins.size(); ++k) {
@@ -798,8 +808,11 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   all.cal_free = true;
   st.RegridAll();
   st.LowpassPrediction();
-  ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
-  stage.Mark("all_samples_solve");
+  // Each interval's magnetometer sigma from its residuals on all samples at the passes'
+  // solution, at least the anchor's (the passes' subset shares their noise), then one solve on
+  // all samples. (An all-sample solve before the reweighting, as until session 9, took 2
+  // Jacobians more for the same clean and damping benches to 3 digits; mismatch 0.0297 -> 0.0300
+  // deg.)
   size_t an_lo = st.IntervalAt(anchor.t_begin_s), an_hi = st.IntervalAt(anchor.t_end_s - 1e-6) + 1;
   data.constants.sigma = st.MagRms(an_lo, an_hi).cwiseMax(Eigen::Vector3d::Constant(1e-4));
   data.piece_sigma.assign(n, data.constants.sigma);
@@ -808,8 +821,8 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
     rms[i] = st.MagRms(i, i + 1);
     if (rms[i].allFinite() && rms[i].minCoeff() > 0.0) data.piece_sigma[i] = rms[i].cwiseMax(data.constants.sigma);
   }
-  summary = st.Solve(all, o.max_iterations);
-  stage.Mark("final_solve");
+  const ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
+  stage.Mark("all_samples_solve");
   sol->seconds_solve += Seconds(t_solve, Clock::now());
   sol->converged = summary.termination_type == ceres::CONVERGENCE;
   sol->termination = summary.message;

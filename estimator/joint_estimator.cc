@@ -582,12 +582,16 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     double readout_sigma_g = 0.0;  // from its spin rate
     std::string label;
   };
-  // Initialisation on [ta, tb] as the anchor of `lay` (its index an, data as): the ranked
-  // hypotheses, each solved on every 8th batch; the best hypotheses_full of them on more. The
-  // result in *out, its cost returned (INFINITY: nothing usable).
   // The hypotheses' solves end at an accepted step that lowers the cost by less than this (chi^2
   // 0.02): seed 1's best spent its last 2 of 6 iterations on changes of 2e-3 and 6e-6.
   constexpr double kAnchorMinCostChange = 1e-2;
+  // The hypotheses' solves on every 16th batch where the dynamic stage refines the anchor (every
+  // 8th until session 9: seed 1's anchor 0.59 -> 0.49 s, the benches the same to 3 digits), 8th
+  // otherwise.
+  const int coarse_stride = dynamics ? 16 : 8;
+  // Initialisation on [ta, tb] as the anchor of `lay` (its index an, data as): the ranked
+  // hypotheses, each solved on every coarse_stride-th batch; the best hypotheses_full of them on
+  // more. The result in *out, its cost returned (INFINITY: nothing usable).
   auto solve_anchor = [&](double ta, double tb, const std::vector<SegmentBlocks>& lay, size_t an,
                           const std::vector<PieceData>& as, Blocks* out) {
     const JointInitResult init = InitialiseSegment(bundle, env, ta, tb);
@@ -608,7 +612,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       c.readout_sigma_g = LunarReadoutResidual::SigmaG(spin, o.readout_timing_sigma_s, 1e-3);
       data.readout_sigma_g = c.readout_sigma_g;
       ceres::Problem coarse;
-      BuildProblem(data, as, o, config, scope_of(lay.size(), an, 8), &c.b, &coarse);
+      BuildProblem(data, as, o, config, scope_of(lay.size(), an, coarse_stride), &c.b, &coarse);
       // At most 15 iterations: the right branch converges in ~6; a wrong one ran to the cap of 60
       // (2 s on the whole window) without ever approaching the right one's cost (measured: 4.5e3
       // against 3.3e5 and 4.1e6 on seed 1). One still above kAbandonFactor x the best coarse cost
@@ -638,7 +642,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       Blocks b = candidates[h].b;
       data.readout_sigma_g = candidates[h].readout_sigma_g;
       // The dynamic stage solves the anchor again on its own model, from this one's motion and
-      // calibration: a converged coarse solve (the same samples) is taken as it is.
+      // calibration: a converged coarse solve is taken as it is.
       if (dynamics && candidates[h].coarse_converged) {
         if (candidates[h].coarse_cost < best_cost) {
           best_cost = candidates[h].coarse_cost;

@@ -209,7 +209,7 @@ struct JointSolution {
   double t_begin_s = 0.0, t_end_s = 0.0;
   double seconds_total = 0.0, seconds_solve = 0.0, seconds_covariance = 0.0;
   /// Wall time of each stage in order [s] (summary.json timing_s.stages), e.g. "preprocess",
-  /// "anchor", "growth", "final_solve".
+  /// "anchor", "growth", "all_samples_solve".
   std::vector<std::pair<std::string, double>> stage_seconds;
 };
 

@@ -502,6 +502,56 @@ TEST(TangentCovariance, LargeRankDeficientProblemFallsBackWithoutCrashing) {
   EXPECT_TRUE(NamesHalfPair(obs.weakest[0], "p359")) << obs.weakest[0];
 }
 
+// ---- joint_detail::SelectedTangentCovariance: the covariance on the factor's pattern. ----
+
+// Every pair of columns that share a row of the banded problem (a node with itself, with the
+// next node, either with the border, the border with itself) reads the full inverse's value; a
+// pair of nodes two apart is off the pattern and throws; the deficient problem is not ok.
+TEST(SelectedTangentCovariance, PairsSharingARowMatchTheFullInverse) {
+  BandedCase c;
+  MakeBanded(&c, false);
+  const int n = static_cast<int>(c.Af.cols());
+  const Eigen::MatrixXd full = joint_detail::TangentCovariance(c.problem.get(), c.free_blocks, {}, {}, nullptr);
+  const auto t0 = std::chrono::steady_clock::now();
+  const joint_detail::SelectedCovariance sel = joint_detail::SelectedTangentCovariance(c.problem.get(), c.free_blocks);
+  std::cout << "[ timing ] SelectedTangentCovariance (incl. Evaluate and J^T J): " << Seconds(t0) << " s\n";
+  ASSERT_TRUE(sel.ok());
+  ASSERT_EQ(sel.size(), n);
+  constexpr int kNode = 7, kBorderCol = 163 * 7;
+  double worst = 0.0;
+  long checked = 0;
+  auto check = [&](int a, int b) {
+    const double scale = std::sqrt(full(a, a) * full(b, b));
+    worst = std::max(worst, std::abs(sel(a, b) - full(a, b)) / scale);
+    EXPECT_DOUBLE_EQ(sel(a, b), sel(b, a));
+    ++checked;
+  };
+  for (int i = 0; i < 163; ++i)
+    for (int a = i * kNode; a < (i + 1) * kNode; ++a) {
+      for (int b = i * kNode; b < std::min(kBorderCol, (i + 2) * kNode); ++b) check(a, b);
+      for (int b = kBorderCol; b < n; ++b) check(a, b);
+    }
+  for (int a = kBorderCol; a < n; ++a)
+    for (int b = kBorderCol; b < n; ++b) check(a, b);
+  std::cout << "[ accuracy ] " << checked << " entries, largest error / sqrt(P_aa P_bb) " << worst << "\n";
+  EXPECT_LT(worst, 1e-9);
+  // Node 0 shares no row with the nodes from 2 on; AMD's ordering may still bring some of those
+  // pairs onto the pattern as fill-in, so find one that is off it: it throws, never reads garbage.
+  int off_pattern = 0;
+  for (int j = 2; j < 163 && off_pattern == 0; ++j) {
+    try {
+      (void)sel(0, j * kNode);
+    } catch (const ComputationError&) {
+      off_pattern = j;
+    }
+  }
+  EXPECT_GT(off_pattern, 1) << "every node pairs with node 0 on the pattern: not a sparse factor";
+  EXPECT_THROW((void)sel(0, n), ComputationError);
+  BandedCase d;
+  MakeBanded(&d, true);
+  EXPECT_FALSE(joint_detail::SelectedTangentCovariance(d.problem.get(), d.free_blocks).ok());
+}
+
 // ---- joint_detail::ClusterRobustCovariance on linear problems with known scatter. ----
 
 // Rows of a linear data set for ClusterRobustCovariance: r = A x - b in residual blocks of
