@@ -559,12 +559,27 @@ SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std:
   problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs);
   const Eigen::MatrixXd M = NormalMatrix(crs, n);
   out.scale_ = M.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
-  // S's lower triangle, sparse, as FastCovariance's sparse path takes it.
+  // S's lower triangle, sparse, on the Jacobian's structure: every pair of columns a row holds,
+  // stored even where its value is 0 (two derivatives whose product underflows: a negligible
+  // torque's log offset and scale), so that the factor's pattern has it.
+  std::vector<char> pair(static_cast<size_t>(n) * static_cast<size_t>(n), 0);  // (i, j), i >= j
+  std::vector<int> cols, previous;
+  for (int r = 0; r < crs.num_rows; ++r) {
+    cols.clear();
+    for (int k = crs.rows[r]; k < crs.rows[r + 1]; ++k)
+      if (crs.cols[k] < n) cols.push_back(crs.cols[k]);
+    if (cols == previous) continue;  // the rows of one block share their columns
+    for (int a : cols)
+      for (int b : cols)
+        if (a >= b) pair[static_cast<size_t>(b) * n + static_cast<size_t>(a)] = 1;
+    previous.swap(cols);
+  }
   Eigen::VectorXi column_nonzeros = Eigen::VectorXi::Zero(n);
   double lower_nonzeros = 0.0;
   for (int j = 0; j < n; ++j) {
     if (!M.col(j).tail(n - j).allFinite()) return out;
-    for (int i = j; i < n; ++i) column_nonzeros(j) += M(i, j) != 0.0;
+    pair[static_cast<size_t>(j) * n + static_cast<size_t>(j)] = 1;
+    for (int i = j; i < n; ++i) column_nonzeros(j) += pair[static_cast<size_t>(j) * n + static_cast<size_t>(i)];
     lower_nonzeros += column_nonzeros(j);
   }
   if (lower_nonzeros > 0.1 * n * static_cast<double>(n) + n) return out;
@@ -572,7 +587,8 @@ SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std:
   S_lower.reserve(column_nonzeros);
   for (int j = 0; j < n; ++j)
     for (int i = j; i < n; ++i)
-      if (M(i, j) != 0.0) S_lower.insert(i, j) = out.scale_(i) * M(i, j) * out.scale_(j);
+      if (pair[static_cast<size_t>(j) * n + static_cast<size_t>(i)])
+        S_lower.insert(i, j) = out.scale_(i) * M(i, j) * out.scale_(j);
   S_lower.makeCompressed();
   Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt(S_lower);
   if (llt.info() != Eigen::Success) return out;
@@ -663,7 +679,7 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
   size_t label = 0;
   const auto flush = [&](int cluster) {
     for (int c : touched) {
-      g.emplace_back(cluster, c, acc(c));
+      g.emplace_back(c, cluster, acc(c));
       acc(c) = 0.0;
       mark[static_cast<size_t>(c)] = 0;
     }
@@ -688,31 +704,33 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
   }
   const int clusters = rows.cluster_of_row.empty() ? 0 : rows.cluster_of_row.back() + 1;
   if (!rows.cluster_of_row.empty()) flush(rows.cluster_of_row.back());
-  Eigen::SparseMatrix<double> Gt(clusters, free_cols);
-  Gt.setFromTriplets(g.begin(), g.end());
-  const Eigen::MatrixXd Y = Gt * cov;  // rows (C g_B)^T
 
   // Every other block's rows with their information as stated, but the exact ones (zero for
-  // the truth: no error enters through them).
+  // the truth: no error enters through them), as more columns after the scores: U =
+  // [g_1 .. g_clusters, j_1^T .. j_stated^T] (free_cols x (clusters + stated)), so that
+  // C M C = (C U)(C U)^T.
   std::vector<int> skip(ev.blocks.size(), 0);
   for (const auto& [id, k] : rows.exact) skip[find(id)] = k;
-  std::vector<Eigen::Triplet<double>> u;
   int stated_rows = 0;
   for (size_t b = 0; b < ev.blocks.size(); ++b) {
     if (in_cluster[b]) continue;
     for (int row = ev.first_row[b] + skip[b]; row < end_row(b); ++row, ++stated_rows)
       for (int k = J.rows[row]; k < J.rows[row + 1]; ++k)
-        if (J.cols[k] < free_cols) u.emplace_back(stated_rows, J.cols[k], J.values[k]);
+        if (J.cols[k] < free_cols) g.emplace_back(J.cols[k], clusters + stated_rows, J.values[k]);
   }
-  Eigen::SparseMatrix<double> Ju(stated_rows, free_cols);
-  Ju.setFromTriplets(u.begin(), u.end());
-  const Eigen::MatrixXd Z = Ju * cov;
-
+  Eigen::SparseMatrix<double> U(free_cols, clusters + stated_rows);
+  U.setFromTriplets(g.begin(), g.end());
+  // C U column by column (contiguous columns of C; the rows (C g_B)^T of the transposed product
+  // had taken 3x as long on a whole-window problem), then each set's rows.
+  const Eigen::MatrixXd CU = cov * U;
   std::vector<Eigen::MatrixXd> out;
   out.reserve(column_sets.size());
+  Eigen::MatrixXd CU_S;
   for (const std::vector<int>& S : column_sets) {
-    const Eigen::MatrixXd YS = Y(Eigen::all, S), ZS = Z(Eigen::all, S);
-    out.push_back(YS.transpose() * YS + ZS.transpose() * ZS);
+    CU_S = CU(S, Eigen::all);
+    Eigen::MatrixXd block = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(S.size()), static_cast<Eigen::Index>(S.size()));
+    block.selfadjointView<Eigen::Lower>().rankUpdate(CU_S);
+    out.push_back(block.selfadjointView<Eigen::Lower>());
   }
   return out;
 }

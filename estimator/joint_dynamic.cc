@@ -445,8 +445,7 @@ class Stage {
       double jpj = 0.0;
       for (int a = J.rows[row]; a < J.rows[row + 1]; ++a)
         for (int b = J.rows[row]; b < J.rows[row + 1]; ++b)
-          if (J.cols[a] < cols && J.cols[b] < cols && J.values[a] != 0.0 && J.values[b] != 0.0)
-            jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];  // (a block's zeros are stored too)
+          if (J.cols[a] < cols && J.cols[b] < cols) jpj += J.values[a] * P(J.cols[a], J.cols[b]) * J.values[b];
       return std::clamp(1.0 - jpj, 0.0, 1.0);
     };
     for (size_t k = 0; k < joins.size(); ++k) {

@@ -197,18 +197,34 @@ double VendorCurve::FieldFromVolts(double volts_V, bool* out_of_range) const {
   if (volts_V == volts_V_[k + 1]) return field_mG_[k + 1];
 
   // Solve p(x) = volts_V on [x_lo, x_hi]: p is increasing there, so keep a bracket and take Newton
-  // steps that stay inside it, bisecting otherwise.
+  // steps that stay inside it, bisecting otherwise. p and p' are segment k's cubic, as
+  // VoltsFromField and SlopeVoltsPerMg evaluate it inside the segment (the same arithmetic, without
+  // their segment lookups: those were half of this function's time, which the preprocessing and
+  // the initialisation spend on every raw sample).
+  const double x0 = field_mG_[k], dx = field_mG_[k + 1] - x0;
+  const double v0 = volts_V_[k], v1 = volts_V_[k + 1], m0 = slope_V_per_mG_[k], m1 = slope_V_per_mG_[k + 1];
+  const auto p = [&](double field) {
+    const double s = (field - x0) / dx, s2 = s * s, s3 = s2 * s;
+    const double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s, h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+    return h00 * v0 + h10 * (dx * m0) + h01 * v1 + h11 * (dx * m1);
+  };
+  const auto dp = [&](double field) {
+    const double s = (field - x0) / dx, s2 = s * s;
+    const double dh00 = 6.0 * s2 - 6.0 * s, dh10 = 3.0 * s2 - 4.0 * s + 1.0;
+    const double dh01 = -6.0 * s2 + 6.0 * s, dh11 = 3.0 * s2 - 2.0 * s;
+    return (dh00 * v0 + dh01 * v1) / dx + dh10 * m0 + dh11 * m1;
+  };
   double lo = field_mG_[k], hi = field_mG_[k + 1];
   double x = lo + (hi - lo) * (volts_V - volts_V_[k]) / (volts_V_[k + 1] - volts_V_[k]);
   for (int iter = 0; iter < 100; ++iter) {
-    const double f = VoltsFromField(x) - volts_V;
+    const double f = p(x) - volts_V;
     if (f == 0.0) return x;
     if (f < 0.0) {
       lo = x;
     } else {
       hi = x;
     }
-    const double slope = SlopeVoltsPerMg(x);
+    const double slope = dp(x);
     double next = slope > 0.0 ? x - f / slope : 0.5 * (lo + hi);
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
     if (next == x || hi - lo <= 4.0 * std::numeric_limits<double>::epsilon() * (1.0 + std::abs(x))) {

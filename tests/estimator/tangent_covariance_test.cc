@@ -552,6 +552,31 @@ TEST(SelectedTangentCovariance, PairsSharingARowMatchTheFullInverse) {
   EXPECT_FALSE(joint_detail::SelectedTangentCovariance(d.problem.get(), d.free_blocks).ok());
 }
 
+// Two columns that share a row are on the pattern even where their J^T J entry underflows to 0
+// (a negligible torque's derivatives, 1e-170 each: seen on a flight with spikes).
+TEST(SelectedTangentCovariance, AnUnderflowingPairSharingARowIsOnThePattern) {
+  // Ten blocks of 2 columns, each with its own rows (sparse enough for the factor), and one row
+  // across blocks 0 and 1 whose derivatives multiply to below the smallest double.
+  LinearProblem lp;
+  std::mt19937 gen(5);
+  std::vector<double*> blocks;
+  for (int i = 0; i < 10; ++i) {
+    const int k = lp.AddBlock(2);
+    lp.AddResidual({k}, RandomMatrix(&gen, 3, 2) + 2.0 * Eigen::MatrixXd::Identity(3, 2));
+    blocks.push_back(lp.Data(k));
+  }
+  Eigen::MatrixXd across(1, 4);
+  across << 1e-170, 0.0, 1e-170, 0.0;
+  lp.AddResidual({0, 1}, across);
+  auto problem = lp.Build();
+  const joint_detail::SelectedCovariance sel = joint_detail::SelectedTangentCovariance(problem.get(), blocks);
+  ASSERT_TRUE(sel.ok());
+  const Eigen::MatrixXd full = joint_detail::TangentCovariance(problem.get(), blocks, {}, {}, nullptr);
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b) EXPECT_NEAR(sel(a, b), full(a, b), 1e-12 * std::sqrt(full(a, a) * full(b, b)));
+  EXPECT_THROW((void)sel(0, 4), ComputationError);  // blocks 0 and 2 share no row
+}
+
 // ---- joint_detail::ClusterRobustCovariance on linear problems with known scatter. ----
 
 // Rows of a linear data set for ClusterRobustCovariance: r = A x - b in residual blocks of
