@@ -561,7 +561,7 @@ void WriteAttitudeCsv(const std::string& path, const AttitudeSolution& solution)
 
 // ---- Bundles ----
 
-FlightBundle LoadBundle(const std::string& dir) {
+FlightBundle LoadBundle(const std::string& dir, const BundleParts& parts) {
   FlightBundle b;
   b.dir = dir;
   const std::string yaml_path = Join(dir, kFlightYamlName);
@@ -579,7 +579,7 @@ FlightBundle LoadBundle(const std::string& dir) {
   if (c.lunar_angles && Exists(c.ResolvePath(c.lunar_angles->file))) {
     b.lunar_angles = ReadLunarAnglesCsv(c.ResolvePath(c.lunar_angles->file));
   }
-  if (c.photometers && Exists(c.ResolvePath(c.photometers->file))) {
+  if (parts.photometer && c.photometers && Exists(c.ResolvePath(c.photometers->file))) {
     b.photometer = ReadNamedSeriesCsv(c.ResolvePath(c.photometers->file));
   }
   if (c.trajectory.source == TrajectoryConfig::Source::kFile) {
@@ -589,7 +589,7 @@ FlightBundle LoadBundle(const std::string& dir) {
     b.gyro = ReadNamedSeriesCsv(c.ResolvePath(c.gyro->file));
   }
   const std::string truth_path = Join(dir, kTruthCsvName);
-  if (Exists(truth_path)) b.truth = ReadTruthCsv(truth_path);
+  if (parts.truth && Exists(truth_path)) b.truth = ReadTruthCsv(truth_path);
   return b;
 }
 

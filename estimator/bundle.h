@@ -109,10 +109,19 @@ inline constexpr const char* kTruthCsvName = "truth.csv";
 /// File name of a solution's attitude table inside a solution folder.
 inline constexpr const char* kAttitudeCsvName = "attitude.csv";
 
+/// The optional parts of a bundle to read (LoadBundle): a command that does not use one leaves
+/// it out (spinaxis reprocess reads neither the raw photometer series nor truth.csv: 21 of a
+/// simulated bundle's 28 MB, 60% of its load time).
+struct BundleParts {
+  bool photometer = true;  ///< the photometer series (photometers.file)
+  bool truth = true;       ///< truth.csv
+};
+
 /// Read a bundle: flight.yaml, then the required magnetometer and lunar sensor files, the optional
-/// files that the config names and that exist, the trajectory file when trajectory.source is
-/// file (then required) and truth.csv when present. Throws InputError with the first error.
-FlightBundle LoadBundle(const std::string& dir);
+/// files that the config names and that exist (those `parts` asks for), the trajectory file when
+/// trajectory.source is file (then required) and truth.csv when present (and asked for). Throws
+/// InputError with the first error.
+FlightBundle LoadBundle(const std::string& dir, const BundleParts& parts = {});
 
 /// Write a bundle into `dir` (created if needed): every data file atomically, flight.yaml last
 /// (FlightConfigToYaml). File names come from bundle.config and must be relative. Optional series

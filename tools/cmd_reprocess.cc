@@ -42,7 +42,12 @@ int Run(const ReprocessOptions& o) {
     throw InputError("--method " + o.method + ": expected joint or legacy");
   }
   std::string origin;
-  const FlightBundle bundle = ResolveFlightInput(o.input, o.seed, &origin);
+  // Neither method reads the raw photometer series (the photometer-derived angles are their own
+  // file) or the truth.
+  BundleParts parts;
+  parts.photometer = false;
+  parts.truth = false;
+  const FlightBundle bundle = ResolveFlightInput(o.input, o.seed, &origin, parts);
   if (o.method == "legacy") {
     LegacyOptions lo;
     lo.t_begin_s = o.t_begin_s;

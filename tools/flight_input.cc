@@ -10,12 +10,13 @@
 
 namespace spinaxis::cli {
 
-FlightBundle ResolveFlightInput(const std::string& input, std::uint64_t seed, std::string* origin) {
+FlightBundle ResolveFlightInput(const std::string& input, std::uint64_t seed, std::string* origin,
+                                const BundleParts& parts) {
   namespace fs = std::filesystem;
   const fs::path in(input);
   if (fs::is_directory(in)) {
     *origin = "bundle " + input;
-    return LoadBundle(input);
+    return LoadBundle(input, parts);
   }
   if (!fs::exists(in)) throw InputError(input + ": no such bundle folder or YAML file");
   YAML::Node root;

@@ -10,8 +10,10 @@
 
 namespace spinaxis::cli {
 
-/// The bundle `input` names; *origin says where it came from (for the printed summary). Throws
+/// The bundle `input` names; *origin says where it came from (for the printed summary). A
+/// bundle folder is read with `parts` only (a simulated bundle holds everything). Throws
 /// InputError naming the input when it is none of the three.
-FlightBundle ResolveFlightInput(const std::string& input, std::uint64_t seed, std::string* origin);
+FlightBundle ResolveFlightInput(const std::string& input, std::uint64_t seed, std::string* origin,
+                                const BundleParts& parts = {});
 
 }  // namespace spinaxis::cli

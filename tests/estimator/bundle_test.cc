@@ -104,6 +104,16 @@ TEST(Bundle, WriteThenLoadRoundTripsEverySeries) {
     EXPECT_FALSE(fs::exists(dir / (std::string(f) + ".tmp"))) << f;
   }
   const FlightBundle b = LoadBundle(dir.str());
+  {  // the parts left out are absent although their files exist
+    BundleParts parts;
+    parts.photometer = false;
+    parts.truth = false;
+    const FlightBundle c = LoadBundle(dir.str(), parts);
+    EXPECT_FALSE(c.photometer.has_value());
+    EXPECT_FALSE(c.truth.has_value());
+    EXPECT_TRUE(c.gyro.has_value());
+    EXPECT_EQ(c.magnetometer.x_v, a.magnetometer.x_v);
+  }
   EXPECT_EQ(b.config.name, a.config.name);
   EXPECT_EQ(b.magnetometer.t_s, a.magnetometer.t_s);
   EXPECT_EQ(b.magnetometer.x_v, a.magnetometer.x_v);
