@@ -420,11 +420,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   for (int c = 0; c < 3; ++c) {
     const std::vector<double>& v = *channels[c];
     std::vector<char> invalid(n, 0);
-    for (size_t i = 0; i < n; ++i) {
-      bool out = false;
-      curve.FieldFromVolts(v[i], &out);
-      invalid[i] = out ? 1 : 0;
-    }
+    for (size_t i = 0; i < n; ++i)  // outside the curve's volts (or NaN): FieldFromVolts's out_of_range
+      invalid[i] = !(v[i] >= curve.MinVolts() && v[i] <= curve.MaxVolts()) ? 1 : 0;
     DespikedChannel dc = DespikeChannel(v, f_line_hz, dt, invalid, 0.02);
     // A fitted spike leaves an error of about the noise: its neighbours keep their weight
     // (rejecting the fit samples within +-2 of one lost 14% of them to 1% spikes per channel).
