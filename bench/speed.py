@@ -136,7 +136,7 @@ def report(res):
               f"{s['nfev']} evaluations, axis difference to the joint {s['axis_diff_rms_deg']:.2e} deg RMS; "
               f"scipy/joint solve = {s['solve_s'] / j['solve_s']:.2f} "
               f"(SciPy from a warm start on the anchor piece only; the joint solve includes "
-              f"hypotheses, the drifting pieces and two noise passes)")
+              f"hypotheses, the drifting pieces and the noise passes)")
     elif s:
         print(f"  scipy  : {s['status']}")
 
