@@ -632,32 +632,33 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     }
     std::sort(candidates.begin(), candidates.end(),
               [](const Candidate& x, const Candidate& y) { return x.coarse_cost < y.coarse_cost; });
-    double best_cost = INFINITY;
+    double best_cost = INFINITY, best_sigma_g = data.readout_sigma_g;
     const int full_tries = std::min<int>(o.hypotheses_full, static_cast<int>(candidates.size()));
     for (int h = 0; h < full_tries; ++h) {
       if (!std::isfinite(candidates[h].coarse_cost)) continue;
       Blocks b = candidates[h].b;
       data.readout_sigma_g = candidates[h].readout_sigma_g;
-      // The dynamic stage solves the anchor again on its own model, from this one's motion and
-      // calibration: a converged coarse solve is taken as it is.
-      if (dynamics && candidates[h].coarse_converged) {
-        if (candidates[h].coarse_cost < best_cost) {
-          best_cost = candidates[h].coarse_cost;
-          *out = b;
-          sol.hypothesis = candidates[h].label;
-        }
-        continue;
-      }
       ceres::Problem full;
       // The dynamic stage solves all samples again: its anchor is solved on every 8th.
       BuildProblem(data, as, o, config, scope_of(lay.size(), an, dynamics ? 8 : 1), &b, &full);
-      const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
-      if (s.IsSolutionUsable() && s.final_cost < best_cost) {
-        best_cost = s.final_cost;
+      double cost = INFINITY;
+      if (dynamics && candidates[h].coarse_converged) {
+        // The dynamic stage solves the anchor again on its own model, from this one's motion
+        // and calibration: a converged coarse solve is taken as it is, its cost evaluated on
+        // the full problem (comparable with the others').
+        if (!full.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr)) cost = INFINITY;
+      } else {
+        const ceres::Solver::Summary s = joint_detail::RunJointSolver(&full, o.max_iterations, false);
+        if (s.IsSolutionUsable()) cost = s.final_cost;
+      }
+      if (cost < best_cost) {
+        best_cost = cost;
+        best_sigma_g = candidates[h].readout_sigma_g;
         *out = b;
         sol.hypothesis = candidates[h].label;
       }
     }
+    data.readout_sigma_g = best_sigma_g;  // the chosen hypothesis's
     sol.hypotheses_tried += tries;
     return best_cost;
   };
