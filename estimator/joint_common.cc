@@ -98,10 +98,13 @@ struct EarlyStop final : ceres::IterationCallback {
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
     // A rejected step whose model predicted a decrease below min_cost_change too: the solve is
     // at its optimum, and what it tries is rounding (the all-sample solves of the dynamic stage
-    // spent 2-6 such steps at cost changes of 1e-5 on a cost of 5e4).
+    // spent 2-6 such steps at cost changes of 1e-5 on a cost of 5e4). Only while the trust region
+    // is still within 1e-3 of its start (about 4 rejections in a row): a step shrunk by many
+    // rejections predicts little because it is short, not because the solve is at its optimum.
     const double predicted = it.relative_decrease != 0.0 ? it.cost_change / it.relative_decrease : INFINITY;
     const bool settled = !it.step_is_successful && std::abs(it.cost_change) < c.min_cost_change &&
-                         std::abs(predicted) < c.min_cost_change;
+                         std::abs(predicted) < c.min_cost_change &&
+                         it.trust_region_radius > 1e-3 * c.initial_radius;
     const bool small = c.min_cost_change > 0.0 && it.iteration > 0 &&
                        ((it.step_is_successful && it.cost_change < c.min_cost_change) || settled);
     const bool hopeless = c.abandon_after > 0 && it.iteration >= c.abandon_after && it.cost > c.abandon_cost;
