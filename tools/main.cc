@@ -3,12 +3,24 @@
 #include <exception>
 #include <iostream>
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
 #include <CLI/CLI.hpp>
 
 #include "models/errors.h"
 #include "tools/commands.h"
 
 int main(int argc, char** argv) {
+#ifdef __GLIBC__
+  // Large blocks (the solver's Jacobians, the covariance's matrices, a few MB each, made and freed
+  // at every solve) from the heap instead of fresh mmaps, and freed memory kept: a whole-flight
+  // reprocessing took 82k page faults (~12% of its time in the kernel's page-fault path, perf),
+  // 43k with these.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+#endif
   CLI::App app{"spinaxis: attitude of spinning sounding rockets from their telemetry"};
   app.set_version_flag("--version", SPINAXIS_VERSION);
   app.require_subcommand(1);
