@@ -149,7 +149,8 @@ class Stage {
       Interval& v = iv_[static_cast<size_t>(i)];
       v.t0 = t0 + (t1 - t0) * i / n;
       v.t1 = t0 + (t1 - t0) * (i + 1) / n;
-      v.grid = std::make_shared<const SpinGrid>(SpinGrid::Make(v.t0, v.t1, o_.dynamic_step_s, flow));
+      v.grid = std::make_shared<const SpinGrid>(
+          SpinGrid::Make(v.t0, v.t1, o_.dynamic_step_s, flow, o_.dynamic_jacobian_step_factor));
       auto lo = std::lower_bound(data_.mag.begin(), data_.mag.end(), v.t0,
                                  [](const FitSample& f, double t) { return f.s.t_s < t; });
       auto hi = i + 1 < n ? std::lower_bound(data_.mag.begin(), data_.mag.end(), v.t1,
@@ -200,9 +201,9 @@ class Stage {
   void Regrid(size_t i) {
     const double step = StepFor(FastestRate(i));
     Interval& v = iv_[i];
-    if (v.grid->steps == SpinGrid::StepsFor(v.t0, v.t1, step)) return;
+    if (v.grid->steps == SpinGrid::StepsFor(v.t0, v.t1, step, o_.dynamic_jacobian_step_factor)) return;
     const auto flow = [this](double t) { return Flow(t); };
-    v.grid = std::make_shared<const SpinGrid>(SpinGrid::Make(v.t0, v.t1, step, flow));
+    v.grid = std::make_shared<const SpinGrid>(SpinGrid::Make(v.t0, v.t1, step, flow, o_.dynamic_jacobian_step_factor));
   }
   void RegridAll() {
     for (size_t i = 0; i < iv_.size(); ++i) Regrid(i);
@@ -244,10 +245,15 @@ class Stage {
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* mags = nullptr) {
     const size_t n = nodes_.size();
     std::vector<char> present(n, 0);
-    // One track cache per interval, shared by its magnetometer, lunar and defect costs.
+    // One track cache per interval, shared by its magnetometer, lunar and defect costs. Their
+    // Jacobians from a coarser integration (dynamic_jacobian_step_factor) in the subset solves;
+    // exact on all samples, the last solve and the covariance (with the coarse ones there, seed 1's
+    // all-sample solve took 5 iterations instead of 4: on all samples the per-sample work, not
+    // the integration, is most of a Jacobian).
+    const int jacobian_factor = sc.stride == 1 ? 1 : o_.dynamic_jacobian_step_factor;
     std::vector<std::shared_ptr<SpinTrackCache>> caches(n);
     auto cache = [&](size_t i) {
-      if (!caches[i]) caches[i] = std::make_shared<SpinTrackCache>(iv_[i].grid);
+      if (!caches[i]) caches[i] = std::make_shared<SpinTrackCache>(iv_[i].grid, jacobian_factor);
       return caches[i];
     };
     for (size_t i = sc.lo; i < sc.hi; ++i) {

@@ -321,6 +321,8 @@ void JointOptions::Check() const {
   if (!(dynamic_step_s >= 1e-3 && dynamic_step_s <= 0.5)) fail("dynamic_step_s must be in [0.001, 0.5] s");
   if (!(dynamic_step_turn_rad >= 0.0 && dynamic_step_turn_rad <= 1.0))
     fail("dynamic_step_turn_rad must be in [0, 1] rad");
+  if (dynamic_jacobian_step_factor < 1 || dynamic_jacobian_step_factor > 8)
+    fail("dynamic_jacobian_step_factor must be in [1, 8]");
   if (!(interval_loss_factor >= 0.0 && std::isfinite(interval_loss_factor))) fail("interval_loss_factor must be finite and >= 0");
   if (!(covariance_cluster_s >= 0.0 && covariance_cluster_s <= 60.0)) fail("covariance_cluster_s must be in [0, 60] s");
   if (!(dynamic_h_sigma_rad_s_per_sqrt_s > 0.0 && std::isfinite(dynamic_h_sigma_rad_s_per_sqrt_s)))

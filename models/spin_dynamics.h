@@ -141,27 +141,48 @@ struct SpinGrid {
   double TimeAt(int k) const { return t0_s + k * step_s; }
   double EndTime() const { return TimeAt(steps); }
 
-  /// The number of equal steps Make takes from t0 to t1 with |step| <= max_step_s (> 0).
-  static int StepsFor(double t0_s, double t1_s, double max_step_s) {
-    return std::max(1, static_cast<int>(std::ceil(std::abs(t1_s - t0_s) / max_step_s - 1e-9)));
+  /// The number of equal steps Make takes from t0 to t1 with |step| <= max_step_s (> 0): the
+  /// fewest, rounded up to a multiple of steps_multiple (>= 1).
+  static int StepsFor(double t0_s, double t1_s, double max_step_s, int steps_multiple = 1) {
+    const int m = std::max(1, steps_multiple);
+    const int fewest = std::max(1, static_cast<int>(std::ceil(std::abs(t1_s - t0_s) / max_step_s - 1e-9)));
+    return (fewest + m - 1) / m * m;
   }
 
-  /// A grid from t0 to t1 (either order) with |step| <= max_step_s, the flow from `flow(t)`.
-  /// Throws InputError on non-finite times, t0 == t1 or max_step_s <= 0.
+  /// A grid from t0 to t1 (either order) with |step| <= max_step_s and a number of steps that is a
+  /// multiple of steps_multiple (so that Coarsened(steps_multiple) exists), the flow from `flow(t)`.
+  /// Throws InputError on non-finite times, t0 == t1, max_step_s <= 0 or steps_multiple < 1.
   static SpinGrid Make(double t0_s, double t1_s, double max_step_s,
-                       const std::function<SpinAeroSample(double)>& flow) {
+                       const std::function<SpinAeroSample(double)>& flow, int steps_multiple = 1) {
     if (!std::isfinite(t0_s) || !std::isfinite(t1_s) || t0_s == t1_s)
       throw InputError("spin dynamics: the grid needs two different finite times");
     if (!(max_step_s > 0.0 && std::isfinite(max_step_s)))
       throw InputError("spin dynamics: the grid step must be finite and > 0 s");
+    if (steps_multiple < 1 || steps_multiple > 1000)
+      throw InputError("spin dynamics: the grid's steps multiple must be in [1, 1000]");
     if (std::abs(t1_s - t0_s) / max_step_s > 1e7)
       throw InputError("spin dynamics: more than 1e7 integration steps asked for");
     SpinGrid g;
     g.t0_s = t0_s;
-    g.steps = StepsFor(t0_s, t1_s, max_step_s);
+    g.steps = StepsFor(t0_s, t1_s, max_step_s, steps_multiple);
     g.step_s = (t1_s - t0_s) / g.steps;
     g.aero.reserve(static_cast<size_t>(2 * g.steps + 1));
     for (int k = 0; k <= 2 * g.steps; ++k) g.aero.push_back(flow(t0_s + 0.5 * k * g.step_s));
+    return g;
+  }
+
+  /// The grid over the same times with `factor` times the step (its flow samples are this grid's
+  /// every factor-th). Throws InputError unless factor >= 1 divides steps.
+  SpinGrid Coarsened(int factor) const {
+    if (factor < 1 || steps % factor != 0 || aero.size() != static_cast<size_t>(2 * steps + 1))
+      throw InputError("spin dynamics: a grid of " + std::to_string(steps) + " steps cannot be coarsened by " +
+                       std::to_string(factor));
+    SpinGrid g;
+    g.t0_s = t0_s;
+    g.step_s = step_s * factor;
+    g.steps = steps / factor;
+    g.aero.reserve(static_cast<size_t>(2 * g.steps + 1));
+    for (int m = 0; m <= 2 * g.steps; ++m) g.aero.push_back(aero[static_cast<size_t>(m * factor)]);
     return g;
   }
 };

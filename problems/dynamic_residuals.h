@@ -122,16 +122,31 @@ class SpinTrackTangents {
 /// in SpinNodeJet, shared by the interval's costs: the solver evaluates every block at one point,
 /// so the magnetometer, lunar and defect costs of an interval integrate once there instead of
 /// three times. Thread-safe (a mutex; a track handed out stays valid while another is built).
+///
+/// The SpinNodeJet track, which only gives the costs their Jacobians (their residuals always come
+/// from the double track on the interval's grid), may be integrated on a grid jacobian_step_factor
+/// times coarser (SpinGrid::Coarsened; the factor must divide the grid's steps, else the grid's own
+/// is used). Its 14-slot Jets are most of a growth solve's time; at twice the step the
+/// derivatives differ from the fine grid's by RK4's h^4 error on the sensitivities (5e-6 of their
+/// scale in tests/problems/dynamic_residuals_test.cc), which moves a Gauss-Newton step, not the
+/// optimum: the residuals are the fine grid's.
 class SpinTrackCache {
  public:
-  /// Throws InputError without a grid.
-  explicit SpinTrackCache(std::shared_ptr<const SpinGrid> grid) : grid_(std::move(grid)) {
+  /// Throws InputError without a grid or with jacobian_step_factor < 1.
+  explicit SpinTrackCache(std::shared_ptr<const SpinGrid> grid, int jacobian_step_factor = 1)
+      : grid_(std::move(grid)) {
     if (!grid_) throw InputError("spin track cache: no grid");
+    if (jacobian_step_factor < 1) throw InputError("spin track cache: the Jacobian step factor must be >= 1");
+    jet_grid_ = jacobian_step_factor > 1 && grid_->steps % jacobian_step_factor == 0
+                    ? std::make_shared<const SpinGrid>(grid_->Coarsened(jacobian_step_factor))
+                    : grid_;
   }
   SpinTrackCache(const SpinTrackCache&) = delete;
   SpinTrackCache& operator=(const SpinTrackCache&) = delete;
 
   const std::shared_ptr<const SpinGrid>& grid() const { return grid_; }
+  /// The grid of the SpinNodeJet track (the interval's, or coarser).
+  const std::shared_ptr<const SpinGrid>& jacobian_grid() const { return jet_grid_; }
 
   /// The track from node (q [4], rate [5]) under aero [kSpinAeroSize], in doubles.
   std::shared_ptr<const SpinTrack<double>> Track(const double* q, const double* rate, const double* aero) const {
@@ -168,7 +183,7 @@ class SpinTrackCache {
       for (int k = 0; k < kSpinNodeQSize; ++k) qj[k] = SpinNodeJet(q[k], k);
       for (int k = 0; k < kSpinNodeRateSize; ++k) rj[k] = SpinNodeJet(rate[k], kSpinNodeQSize + k);
       for (int k = 0; k < kSpinAeroSize; ++k) aj[k] = SpinNodeJet(aero[k], kSpinAeroSlot + k);
-      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*grid_, qj, rj, aj);
+      jet_track_ = std::make_shared<const SpinTrack<SpinNodeJet>>(*jet_grid_, qj, rj, aj);
       tangents_ = std::make_shared<const SpinTrackTangents>(*jet_track_);
       jet_key_ = key;
     }
@@ -182,7 +197,7 @@ class SpinTrackCache {
     return key;
   }
 
-  std::shared_ptr<const SpinGrid> grid_;
+  std::shared_ptr<const SpinGrid> grid_, jet_grid_;
   mutable std::mutex mutex_;
   mutable std::shared_ptr<const SpinTrack<double>> track_;
   mutable std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track_;
@@ -510,11 +525,13 @@ class DynamicLunarCost final : public ceres::CostFunction {
     for (size_t i = 0; i < items.size(); ++i) {
       const double t = items[i].t_stamp_s - p[3][0];
       const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = jet_track->RotationAt(SpinNodeJet(t));
+      const Eigen::Matrix3d R_d = track->RotationAt(t);
       const Eigen::Matrix3d dR_dt = (track->RotationAt(t + kDt) - track->RotationAt(t - kDt)) / (2.0 * kDt);
       Eigen::Matrix<J, 3, 3> R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) {
           R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
+          R(a, b).a = R_d(a, b);  // the value from the interval's grid (the Jet track's may be coarser)
           R(a, b).v(kClock) = -dR_dt(a, b);  // t = t_stamp - clock
         }
       const J r = model_.ItemResidual(items[i], R, mu);
@@ -562,11 +579,19 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<kSpinDefectRows
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> track = cache_->JetTrack(p[0], p[1], p[2]);
     const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = track->RotationAt(SpinNodeJet(t_end));
     const Eigen::Matrix<SpinNodeJet, 3, 1> h11 = track->StateAt(SpinNodeJet(t_end)).h;
+    // The values from the interval's grid (the Jet track's may be coarser), the derivatives theirs.
+    const std::shared_ptr<const SpinTrack<double>> double_track = cache_->Track(p[0], p[1], p[2]);
+    const Eigen::Matrix3d R_d = double_track->RotationAt(t_end);
+    const Eigen::Vector3d h_d = double_track->StateAt(t_end).h;
     Eigen::Matrix<J, 3, 3> R;
     Eigen::Matrix<J, 3, 1> h;
     for (int a = 0; a < 3; ++a) {
       h(a) = LiftSpinNodeJet<J::DIMENSION>(h11(a));
-      for (int b = 0; b < 3; ++b) R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
+      h(a).a = h_d(a);
+      for (int b = 0; b < 3; ++b) {
+        R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
+        R(a, b).a = R_d(a, b);
+      }
     }
     J q_j[kSpinNodeQSize], rate_j[kSpinNodeRateSize];
     for (int k = 0; k < kSpinNodeQSize; ++k) q_j[k] = J(p[3][k], kQj + k);

@@ -131,6 +131,11 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "joint: each interval's step adapted to its motion, this much turn per step at its fastest "
                   "rate [rad] (0: the fixed --dynamic-step-s everywhere)")
       ->capture_default_str();
+  cmd->add_option("--jacobian-step-factor", o->joint.dynamic_jacobian_step_factor,
+                  "joint: the dynamic model's Jacobians integrated at this many times each interval's step "
+                  "(1: the same step as its residuals)")
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
   cmd->add_option("--process-h", o->joint.dynamic_h_sigma_rad_s_per_sqrt_s,
                   "joint: random walk of H / I_t at the nodes [rad/s/sqrt(s)] (a torque the model lacks); "
                   "the start of its estimate from the data, or the value with --fixed-process-noise")

@@ -474,6 +474,35 @@ TEST(SpinDynamicsGrid, MakeSplitsTheSpanEvenly) {
   EXPECT_EQ(SpinGrid::Make(0.0, 0.01, 0.05, NoFlow).steps, 1);
 }
 
+TEST(SpinDynamicsGrid, StepsRoundUpToAMultipleAndCoarsenKeepsEveryFactorthFlowSample) {
+  int calls = 0;
+  const auto flow = [&](double t) {
+    ++calls;
+    SpinAeroSample a;
+    a.x = t;  // the sample's own time, to check which ones the coarse grid keeps
+    return a;
+  };
+  EXPECT_EQ(SpinGrid::StepsFor(3.0, 1.0, 0.3), 7);
+  EXPECT_EQ(SpinGrid::StepsFor(3.0, 1.0, 0.3, 2), 8);
+  EXPECT_EQ(SpinGrid::StepsFor(3.0, 1.0, 0.3, 7), 7);
+  EXPECT_EQ(SpinGrid::StepsFor(0.0, 0.01, 0.05, 3), 3);
+  const SpinGrid g = SpinGrid::Make(3.0, 1.0, 0.3, flow, 2);
+  ASSERT_EQ(g.steps, 8);
+  EXPECT_EQ(calls, 17);
+  EXPECT_NEAR(g.step_s, -0.25, 1e-15);
+  const SpinGrid c = g.Coarsened(2);
+  EXPECT_EQ(c.steps, 4);
+  EXPECT_NEAR(c.step_s, -0.5, 1e-15);
+  EXPECT_EQ(c.t0_s, g.t0_s);
+  EXPECT_NEAR(c.EndTime(), 1.0, 1e-14);
+  ASSERT_EQ(c.aero.size(), 9u);
+  for (size_t m = 0; m < c.aero.size(); ++m) EXPECT_NEAR(c.aero[m].x, 3.0 - 0.25 * static_cast<double>(m), 1e-14);
+  EXPECT_EQ(g.Coarsened(1).steps, 8);
+  EXPECT_THROW(g.Coarsened(3), InputError);
+  EXPECT_THROW(g.Coarsened(0), InputError);
+  EXPECT_THROW(SpinGrid::Make(3.0, 1.0, 0.3, flow, 0), InputError);
+}
+
 // ---- 5. Interpolation. ----
 
 SpinTrack<double> SyntheticTrack(const SpinGrid& grid) {

@@ -294,6 +294,53 @@ TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
     EXPECT_LT(dd.jacobian, 1e-9 * dd.scale);
   }
   EXPECT_THROW(SpinTrackCache(nullptr), InputError);
+  EXPECT_THROW(SpinTrackCache(su.grid, 0), InputError);
+}
+
+// The Jacobians from a SpinNodeJet track at twice the step: the residuals exactly the fine
+// grid's, the Jacobians within 1e-4 of the exact ones (measured 3e-7, 2e-7 and 5e-6 of their scale
+// for the magnetometer, lunar and defect costs: the printed ratios); a factor
+// that does not divide the grid's steps falls back to the grid itself.
+TEST(SpinTrackCache, CoarseJacobianTrackKeepsTheResidualsAndNearlyTheJacobians) {
+  Fixture su;  // 40 steps of 0.05 s
+  auto cache = std::make_shared<SpinTrackCache>(su.grid, 2);
+  ASSERT_EQ(cache->jacobian_grid()->steps, 20);
+  EXPECT_EQ(SpinTrackCache(su.grid, 3).jacobian_grid(), su.grid);
+  const double lambda = DegToRad(60.0);
+  const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
+  std::vector<DynamicLunarItem> items;
+  for (int i = 0; i < 8; ++i) items.push_back({60.1 + 0.2 * i, moon_NED, i % 2 == 0, 0.3 * i - 1.0, 0.01 + 0.001 * i});
+  DynamicMagnetometerCost mag(cache, su.samples, su.constants, su.cal.motor);
+  std::unique_ptr<ceres::CostFunction> mag_ref(
+      DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
+  DynamicLunarCost lunar(cache, items, lambda);
+  std::unique_ptr<ceres::CostFunction> lunar_ref(DynamicLunarResidual::Create(su.grid, items, lambda));
+  SpinNodeDefectCost defect(cache, 1e-5, 1e-4, 1e-5, 0.01);
+  std::unique_ptr<ceres::CostFunction> defect_ref(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5, 0.01));
+  const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
+                                su.aero.data(), su.rate[4]);
+  std::array<double, 4> q1{};
+  std::array<double, kSpinNodeRateSize> rate1{};
+  NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
+  q1[0] += 1e-4;
+  const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};
+  const double* pm[5] = {su.q.data(), su.rate.data(), su.aero.data(), su.cal.bias.data(), su.cal.induced.data()};
+  const double* pl[5] = {su.q.data(), su.rate.data(), su.aero.data(), clock, mu};
+  const double* pd[5] = {su.q.data(), su.rate.data(), su.aero.data(), q1.data(), rate1.data()};
+  const Difference dm = Compare(mag, *mag_ref, pm);
+  const Difference dl = Compare(lunar, *lunar_ref, pl);
+  const Difference dd = Compare(defect, *defect_ref, pd);
+  std::printf("coarse Jacobian track: worst Jacobian difference / scale: magnetometer %.2e, lunar %.2e, defect %.2e\n",
+              dm.jacobian / dm.scale, dl.jacobian / dl.scale, dd.jacobian / dd.scale);
+  EXPECT_LT(dm.residual, 1e-9);
+  EXPECT_LT(dl.residual, 1e-9);
+  EXPECT_LT(dd.residual, 1e-7);
+  for (const Difference& d : {dm, dl, dd}) {
+    EXPECT_GT(d.scale, 1.0);
+    EXPECT_LT(d.jacobian, 1e-4 * d.scale);
+  }
+  // Not the same as the exact Jacobian: the coarse track is really used.
+  EXPECT_GT(dm.jacobian, 1e-9 * dm.scale);
 }
 
 }  // namespace
