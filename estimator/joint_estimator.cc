@@ -124,7 +124,7 @@ void BuildProblem(const FitData& data, const std::vector<PieceData>& assign, con
       // Robust per batch (3 kBatch rows): quadratic up to 3 sigma RMS per row, so that a piece
       // the model cannot follow does not drag the shared calibration and its neighbours.
       problem->AddResidualBlock(
-          MagnetometerBatchResidual<kBatch>::CreateWeighted(batch, constants),
+          new MagnetometerBatchCost<kBatch>(batch, constants),
           new ceres::HuberLoss(3.0 * std::sqrt(3.0 * kBatch)), seg.L_NED.data(), seg.motion.data(), b->cal.bias.data(), b->cal.induced.data(),
           b->cal.motor.data());
     }

@@ -20,10 +20,13 @@
 //
 // Parameter blocks (problems/joint_parameters.h): L_NED[3], motion[5], bias[9], induced[9],
 // motor[7]. Batching: C_L, Rot_z(alpha), I + Bmat and the motor constants are formed once per
-// K samples (they dominate a single sample's cost with 33-dimensional Jets).
+// K samples (they dominate a single sample's cost with 33-dimensional Jets). The estimator solves
+// with MagnetometerBatchCost, the same weighted residual with the chain rule written out (8-slot
+// Jets for the coning only), the autodiff functor its reference.
 // A saturated axis (|m| beyond the vendor table) has zero slope: the caller should give it w = 0.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <memory>
@@ -152,6 +155,8 @@ class MagnetometerChain {
 
   /// (I + Bmat) A: body field [mG] -> sensor field before the offsets [mG].
   const Mat3& gain_axes() const { return gain_axes_; }
+  /// The motor line formed from the motor block and the constants.
+  const MotorInterferenceT<T>& motor_line() const { return line_; }
   /// The field-independent part at t [s]: bias polynomial + motor line [mG].
   Vec3 OffsetMg(const T& t_s) const { return BiasDriftMg(drift_, t_s) + MotorInterferenceMg(line_, t_s); }
 
@@ -242,6 +247,8 @@ class MagnetometerBatchResidual
     return Eigen::Matrix<T, 3, 1>(v(0), c * v(1) + s * v(2), c * v(2) - s * v(1));
   }
 
+  const Samples& samples() const { return samples_; }
+
   /// Unweighted error [V] or [mG], 3K rows.
   template <typename T>
   bool operator()(const T* L_NED, const T* motion, const T* bias, const T* induced, const T* motor,
@@ -270,6 +277,129 @@ class MagnetometerBatchResidual
 
  private:
   Samples samples_;
+  MagnetometerChainConstants constants_;
+};
+
+/// MagnetometerBatchResidual weighted by its Noise() (w_i / sigma_j), with the chain rule written
+/// out: the body field of each sample in 8-slot Jets of the coning blocks (L, motion), the
+/// calibration chain after it in doubles (linear in bias and induced; the motor line's
+/// derivatives and the vendor curve's slope exact). The residuals and Jacobians are the weighted
+/// functor's to rounding (tests/problems/magnetometer_residual_test.cc); autodiff
+/// through the functor's 33-slot Jets was ~90% of the torque-free anchor's solves.
+template <int K, MagnetometerOutput kOutput = MagnetometerOutput::kVolts>
+class MagnetometerBatchCost final
+    : public ceres::SizedCostFunction<3 * K, kConingLSize, kConingMotionSize, kBiasSize, kInducedSize, kMotorSize> {
+ public:
+  using Model = MagnetometerBatchResidual<K, kOutput>;
+
+  /// Throws InputError as MagnetometerBatchResidual.
+  MagnetometerBatchCost(const typename Model::Samples& samples, const MagnetometerChainConstants& constants)
+      : model_(samples, constants), noise_(Model::Noise(samples, constants)), constants_(constants) {
+    noise_.Check(Model::kName);
+  }
+
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    constexpr int kRows = 3 * K;
+    if (jacobians == nullptr) {
+      if (!model_(p[0], p[1], p[2], p[3], p[4], residuals)) return false;
+      for (int r = 0; r < kRows; ++r) residuals[r] = noise_.weights(r) == 0.0 ? 0.0 : residuals[r] * noise_.weights(r);
+      return true;
+    }
+    constexpr int kSlots = kConingLSize + kConingMotionSize;
+    using J = ceres::Jet<double, kSlots>;
+    using Vec3J = Eigen::Matrix<J, 3, 1>;
+    using Mat3J = Eigen::Matrix<J, 3, 3>;
+    J L[kConingLSize], motion[kConingMotionSize];
+    for (int k = 0; k < kConingLSize; ++k) L[k] = J(p[0][k], k);
+    for (int k = 0; k < kConingMotionSize; ++k) motion[k] = J(p[1][k], kConingLSize + k);
+    const ConingParams<J> coning = ConingFromBlocks(L, motion, constants_.segment_t_ref_s);
+    const Mat3J C_L_T = ConingReferenceFrame(coning.L_NED).transpose();
+    const Mat3J RotZ_T = coning_internal::RotZ(coning.half_cone_rad).transpose();
+    const MagnetometerChain<double> chain(constants_, p[2], p[3], p[4]);
+    const Eigen::Matrix3d& G = chain.gain_axes();
+    const MotorInterferenceT<double>& line = chain.motor_line();
+    constexpr int kSizes[5] = {kConingLSize, kConingMotionSize, kBiasSize, kInducedSize, kMotorSize};
+    for (int b = 0; b < 5; ++b)
+      if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + kRows * kSizes[b], 0.0);
+    for (int i = 0; i < K; ++i) {
+      const MagnetometerResidualSample& s = model_.samples()[static_cast<std::size_t>(i)];
+      double* r = residuals + 3 * i;
+      if (noise_.weights(3 * i) == 0.0 && noise_.weights(3 * i + 1) == 0.0 && noise_.weights(3 * i + 2) == 0.0) {
+        r[0] = r[1] = r[2] = 0.0;
+        continue;
+      }
+      // The functor's body field (MagnetometerBatchResidual::operator()), in Jets.
+      const J dt = coning_internal::TimeSinceRef(coning, s.t_s);
+      const J phi = coning.precession_rate_rad_s * dt + coning.precession_phase_rad;
+      const J psi = coning.relative_spin_rate_rad_s * dt + coning.spin_phase_rad;
+      const Vec3J c_mG = C_L_T * s.field_NED_mG.template cast<J>();
+      const Vec3J field_B = Model::template RotXTransposeTimes<J>(psi, RotZ_T * Model::template RotXTransposeTimes<J>(phi, c_mG));
+      Eigen::Vector3d b;
+      Eigen::Matrix<double, 3, kSlots> db;
+      for (int a = 0; a < 3; ++a) {
+        b(a) = field_B(a).a;
+        db.row(a) = field_B(a).v.transpose();
+      }
+      const Eigen::Vector3d Ab = constants_.axes_B * b;
+      const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
+      const double tau = s.t_s - constants_.bias_t_ref_s;
+      const double motor_phase = MotorPhaseRad(line, s.t_s);
+      const double dphase_dfreq = 2.0 * kPi * (s.t_s - line.t_ref_s);
+      for (int j = 0; j < 3; ++j) {
+        const int row = 3 * i + j;
+        const double w = noise_.weights(row);
+        if (w == 0.0) {
+          r[j] = 0.0;
+          continue;
+        }
+        double value = m(j), slope = 1.0;
+        if constexpr (kOutput == MagnetometerOutput::kVolts) {
+          const VendorCurve& curve = (*constants_.curves)[static_cast<std::size_t>(j)];
+          const double a = constants_.dither_amplitude_mG(j);
+          if (a > 0.0) {
+            constexpr int kN = MagnetometerChainConstants::kDitherPoints;
+            value = slope = 0.0;
+            for (int n = 0; n < kN; ++n) {
+              const double x = m(j) + a * std::sin(2.0 * kPi * (n + 0.5) / kN);
+              value += curve.VoltsFromField(x);
+              slope += curve.SlopeVoltsPerMg(x);
+            }
+            value /= kN;
+            slope /= kN;
+          } else {
+            value = curve.VoltsFromField(m(j));
+            slope = curve.SlopeVoltsPerMg(m(j));
+          }
+        }
+        r[j] = w * (value - s.measured(j));
+        const double ks = w * slope;
+        if (ks == 0.0) continue;
+        const Eigen::Matrix<double, 1, kSlots> dm = G.row(j) * db;
+        if (jacobians[0]) for (int c = 0; c < kConingLSize; ++c) jacobians[0][row * kConingLSize + c] = ks * dm(c);
+        if (jacobians[1])
+          for (int c = 0; c < kConingMotionSize; ++c)
+            jacobians[1][row * kConingMotionSize + c] = ks * dm(kConingLSize + c);
+        if (jacobians[2]) {
+          jacobians[2][row * kBiasSize + j] = ks;
+          jacobians[2][row * kBiasSize + 3 + j] = ks * tau;
+          jacobians[2][row * kBiasSize + 6 + j] = ks * tau * tau;
+        }
+        if (jacobians[3]) for (int c = 0; c < 3; ++c) jacobians[3][row * kInducedSize + 3 * j + c] = ks * Ab(c);
+        if (jacobians[4]) {  // amplitude_j sin(Phi(t) + phase_j), Phi linear in the frequency
+          const double arg = motor_phase + line.phase_rad(j);
+          const double c = line.amplitude_mG(j) * std::cos(arg);
+          jacobians[4][row * kMotorSize + j] = ks * std::sin(arg);
+          jacobians[4][row * kMotorSize + 3 + j] = ks * c;
+          jacobians[4][row * kMotorSize + 6] = ks * c * dphase_dfreq;
+        }
+      }
+    }
+    return true;
+  }
+
+ private:
+  Model model_;
+  DiagonalNoise<3 * K> noise_;
   MagnetometerChainConstants constants_;
 };
 

@@ -360,6 +360,74 @@ TEST(MagnetometerResidual, TimingPerSampleK1VersusK16) {
   EXPECT_GT(sum_single, 0.0);
 }
 
+// The analytic-chain cost (MagnetometerBatchCost) against autodiff through the weighted functor,
+// at random points: volts plain and dithered, calibrated mG; a weight-0 and a half-weight sample.
+template <MagnetometerOutput kOutput>
+void CompareAnalyticWithAutodiff(double dither_mG, std::uint64_t seed) {
+  const Truth truth;
+  auto constants = truth.Constants(kOutput);
+  constants.dither_amplitude_mG = Eigen::Vector3d(dither_mG, 0.7 * dither_mG, 1.3 * dither_mG);
+  auto samples = truth.Samples<8>(100.0, kOutput);
+  samples[2].weight = 0.0;
+  samples[2].measured.setConstant(kNaN);  // ignored at weight 0
+  samples[5].weight = 0.5;
+  MagnetometerBatchCost<8, kOutput> analytic(samples, constants);
+  std::unique_ptr<ceres::CostFunction> autodiff(MagnetometerBatchResidual<8, kOutput>::CreateWeighted(samples, constants));
+  std::mt19937_64 rng(seed);
+  for (int trial = 0; trial < 5; ++trial) {
+    Blocks b = RandomBlocks(truth, rng);
+    const std::vector<double*> params = b.Pointers();
+    const int sizes[5] = {3, 5, 9, 9, 7};
+    std::vector<std::vector<double>> ja(5), jd(5);
+    double* pa[5];
+    double* pd[5];
+    for (int k = 0; k < 5; ++k) {
+      ja[k].assign(static_cast<size_t>(24 * sizes[k]), kNaN);
+      jd[k].assign(static_cast<size_t>(24 * sizes[k]), kNaN);
+      pa[k] = ja[k].data();
+      pd[k] = jd[k].data();
+    }
+    std::vector<double> ra(24, kNaN), rd(24, kNaN), r0(24, kNaN);
+    ASSERT_TRUE(analytic.Evaluate(params.data(), r0.data(), nullptr));
+    ASSERT_TRUE(analytic.Evaluate(params.data(), ra.data(), pa));
+    ASSERT_TRUE(autodiff->Evaluate(params.data(), rd.data(), pd));
+    double scale = 0.0;
+    for (int i = 0; i < 24; ++i) {
+      EXPECT_NEAR(ra[i], rd[i], 1e-12 * (1.0 + std::abs(rd[i]))) << "row " << i;
+      EXPECT_NEAR(r0[i], ra[i], 1e-12 * (1.0 + std::abs(ra[i]))) << "row " << i;  // the same but for rounding
+      scale = std::max(scale, std::abs(rd[i]));
+    }
+    EXPECT_GT(scale, 1.0);  // away from the truth
+    for (int k = 0; k < 5; ++k) {
+      double jscale = 0.0;
+      for (double v : jd[k]) jscale = std::max(jscale, std::abs(v));
+      EXPECT_GT(jscale, 0.0) << "block " << k;
+      for (size_t j = 0; j < jd[k].size(); ++j)
+        EXPECT_NEAR(ja[k][j], jd[k][j], 1e-10 * jscale) << "block " << k << " entry " << j;
+    }
+    for (int k = 0; k < 5; ++k)  // the weight-0 sample's rows
+      for (int row = 6; row < 9; ++row)
+        for (int c = 0; c < sizes[k]; ++c) EXPECT_EQ(ja[k][static_cast<size_t>(row * sizes[k] + c)], 0.0);
+  }
+}
+
+TEST(MagnetometerBatchCost, EqualsAutodiffVolts) { CompareAnalyticWithAutodiff<MagnetometerOutput::kVolts>(0.0, 11); }
+TEST(MagnetometerBatchCost, EqualsAutodiffDitheredVolts) {
+  CompareAnalyticWithAutodiff<MagnetometerOutput::kVolts>(4.0, 12);
+}
+TEST(MagnetometerBatchCost, EqualsAutodiffFieldMg) { CompareAnalyticWithAutodiff<MagnetometerOutput::kFieldMg>(0.0, 13); }
+
+TEST(MagnetometerBatchCost, BadInputThrows) {
+  const Truth truth;
+  auto constants = truth.Constants(MagnetometerOutput::kVolts);
+  auto samples = truth.Samples<2>(100.0, MagnetometerOutput::kVolts);
+  samples[1].weight = -1.0;
+  EXPECT_THROW((MagnetometerBatchCost<2>(samples, constants)), InputError);
+  samples[1].weight = 1.0;
+  constants.sigma(1) = 0.0;
+  EXPECT_THROW((MagnetometerBatchCost<2>(samples, constants)), InputError);
+}
+
 // ---- End to end: 4 s of noiseless volts + lunar readouts, perturbed motion and L, solved. ----
 
 TEST(JointSolve, RecoversPerturbedSegmentFromVoltsAndReadouts) {
