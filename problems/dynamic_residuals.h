@@ -420,7 +420,13 @@ class DynamicLunarResidual {
   /// One item's residual for R_NED_B at its time on the magnetometer clock and the sensor azimuth.
   template <typename T>
   T ItemResidual(const DynamicLunarItem& it, const Eigen::Matrix<T, 3, 3>& R_NED_B, const T& lunar_mu) const {
-    const Eigen::Matrix<T, 3, 1> moon_B = R_NED_B.transpose() * it.moon_NED.template cast<T>();
+    return ItemResidualOfMoon(it, Eigen::Matrix<T, 3, 1>(R_NED_B.transpose() * it.moon_NED.template cast<T>()),
+                              lunar_mu);
+  }
+
+  /// The same for the Moon direction in body axes, moon_B = R_NED_B^T moon_NED.
+  template <typename T>
+  T ItemResidualOfMoon(const DynamicLunarItem& it, const Eigen::Matrix<T, 3, 1>& moon_B, const T& lunar_mu) const {
     const LunarGeometryT<T> g = LunarSensorGeometry(T(lambda_rad_), lunar_mu, moon_B);
     if (!it.is_angle) return g.plane_residual / it.sigma;
     const T diff = g.angle_rad - T(it.angle_measured_rad);
@@ -497,9 +503,13 @@ class SpinNodeDefectResidual {
   double sa_, sh_, sn_, sd_;
 };
 
-/// DynamicLunarResidual on the interval's shared SpinTrackCache. The Jacobian: node and torque
-/// model through the cached SpinNodeJet track; the clock through dR/dt (central difference of
-/// the double track, +-1e-5 s: ~1e-8 relative); the azimuth by a Jet of its own.
+/// DynamicLunarResidual on the interval's shared SpinTrackCache. The Jacobian through the body
+/// Moon direction moon_B = R^T moon_NED: the node and torque model by the track's attitude
+/// sensitivities (SpinTrackTangents, as DynamicMagnetometerCost: a perturbation R -> (I + [phi]x) R
+/// moves moon_B by R^T [moon_NED]x phi); the clock through dR/dt (central difference of the double
+/// track, +-1e-5 s: ~1e-8 relative); moon_B and the azimuth by a 4-slot Jet of the geometry.
+/// (Jets of the whole track at each item, 16 slots through the Hermite step and the roll, had
+/// been 9% of a whole-flight reprocessing, more than the magnetometer costs.)
 class DynamicLunarCost final : public ceres::CostFunction {
  public:
   /// Throws InputError as DynamicLunarResidual, or without a cache.
@@ -517,34 +527,35 @@ class DynamicLunarCost final : public ceres::CostFunction {
         residuals[i] = model_.ItemResidual(items[i], track->RotationAt(items[i].t_stamp_s - p[3][0]), p[4][0]);
       return true;
     }
-    constexpr int kClock = kSpinNodeSlots, kMu = kSpinNodeSlots + 1;  // SpinNodeJet's slots, clock, azimuth
-    using J = ceres::Jet<double, kSpinNodeJetSize + 2>;
-    const std::shared_ptr<const SpinTrack<SpinNodeJet>> jet_track = cache_->JetTrack(p[0], p[1], p[2]);
+    using J = ceres::Jet<double, 4>;  // moon_B (3), azimuth
+    const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
     constexpr double kDt = 1e-5;
-    const J mu(p[4][0], kMu);
+    const J mu(p[4][0], 3);
     for (size_t i = 0; i < items.size(); ++i) {
-      const double t = items[i].t_stamp_s - p[3][0];
-      const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = jet_track->RotationAt(SpinNodeJet(t));
-      const Eigen::Matrix3d R_d = track->RotationAt(t);
+      const DynamicLunarItem& it = items[i];
+      const double t = it.t_stamp_s - p[3][0];
+      const SpinState<double> st = track->StateAt(t);
+      const Eigen::Matrix3d R = SpinTrack<double>::Rotation(st, track->spin_rate() * (t - track->grid().t0_s));
       const Eigen::Matrix3d dR_dt = (track->RotationAt(t + kDt) - track->RotationAt(t - kDt)) / (2.0 * kDt);
-      Eigen::Matrix<J, 3, 3> R;
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) {
-          R(a, b) = LiftSpinNodeJet<J::DIMENSION>(R11(a, b));
-          R(a, b).a = R_d(a, b);  // the value from the interval's grid (the Jet track's may be coarser)
-          R(a, b).v(kClock) = -dR_dt(a, b);  // t = t_stamp - clock
-        }
-      const J r = model_.ItemResidual(items[i], R, mu);
+      const Eigen::Vector3d moon_B = R.transpose() * it.moon_NED;
+      Eigen::Matrix<J, 3, 1> moon_J;
+      for (int a = 0; a < 3; ++a) moon_J(a) = J(moon_B(a), a);
+      const J r = model_.ItemResidualOfMoon(it, moon_J, mu);
       residuals[i] = r.a;
+      const Eigen::RowVector3d dr_dmoon = r.v.head<3>().transpose();
+      Eigen::Matrix3d moon_cross;
+      moon_cross << 0.0, -it.moon_NED(2), it.moon_NED(1), it.moon_NED(2), 0.0, -it.moon_NED(0), -it.moon_NED(1),
+          it.moon_NED(0), 0.0;
+      const Eigen::Matrix<double, 1, kSpinNodeSlots> dr =
+          (dr_dmoon * (R.transpose() * moon_cross)) * tangents->At(t, st.e);
       const int row = static_cast<int>(i);
-      if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = r.v(c);
+      if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = dr(c);
       if (jacobians[1])
-        for (int c = 0; c < kSpinNodeRateSize; ++c)
-          jacobians[1][row * kSpinNodeRateSize + c] = r.v(kSpinNodeQSize + c);
+        for (int c = 0; c < kSpinNodeRateSize; ++c) jacobians[1][row * kSpinNodeRateSize + c] = dr(kSpinNodeQSize + c);
       if (jacobians[2])
-        for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = r.v(kSpinAeroSlot + c);
-      if (jacobians[3]) jacobians[3][row] = r.v(kClock);
-      if (jacobians[4]) jacobians[4][row] = r.v(kMu);
+        for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = dr(kSpinAeroSlot + c);
+      if (jacobians[3]) jacobians[3][row] = -dr_dmoon.dot(dR_dt.transpose() * it.moon_NED);  // t = t_stamp - clock
+      if (jacobians[4]) jacobians[4][row] = r.v(3);
     }
     return true;
   }
