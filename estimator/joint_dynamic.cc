@@ -250,11 +250,15 @@ class Stage {
     // exact on all samples, the last solve and the covariance (with the coarse ones there, seed 1's
     // all-sample solve took 5 iterations instead of 4: on all samples the per-sample work, not
     // the integration, is most of a Jacobian).
+    // The caches outlive the problem (track_caches_): the next problem's first evaluation, at the
+    // point the last one ended (a solve, then the noise estimation's covariance, the next solve,
+    // the final covariance), finds its tracks integrated.
     const int jacobian_factor = sc.stride == 1 ? 1 : o_.dynamic_jacobian_step_factor;
-    std::vector<std::shared_ptr<SpinTrackCache>> caches(n);
+    if (track_caches_.size() != n) track_caches_.assign(n, {});
     auto cache = [&](size_t i) {
-      if (!caches[i]) caches[i] = std::make_shared<SpinTrackCache>(iv_[i].grid, jacobian_factor);
-      return caches[i];
+      std::shared_ptr<SpinTrackCache>& c = track_caches_[i][jacobian_factor == 1 ? 0 : 1];
+      if (!c || c->grid() != iv_[i].grid) c = std::make_shared<SpinTrackCache>(iv_[i].grid, jacobian_factor);
+      return c;
     };
     for (size_t i = sc.lo; i < sc.hi; ++i) {
       const Interval& v = iv_[i];
@@ -694,6 +698,9 @@ class Stage {
   const JointOptions& o_;
   std::vector<Interval> iv_;
   std::vector<Node> nodes_;
+  // Per interval, its tracks at the last point evaluated (Build): with exact Jacobians, and with
+  // those of dynamic_jacobian_step_factor.
+  std::vector<std::array<std::shared_ptr<SpinTrackCache>, 2>> track_caches_;
   std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0, 0.0};
   CalibrationBlocks cal_;
   std::vector<double> h_scale_;  // per join, the factor on the h process noise (EstimateProcessNoise)
