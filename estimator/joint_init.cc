@@ -29,10 +29,13 @@ std::string Num(double v) {
 }
 
 /// Filter by sample index; near the ends the kernel is truncated and renormalised.
-std::vector<double> ApplyKernel(const std::vector<double>& x, const std::vector<double>& h) {
+/// x filtered by the symmetric kernel h at the indices where keep[i] (the others are left 0).
+std::vector<double> ApplyKernel(const std::vector<double>& x, const std::vector<double>& h,
+                                const std::vector<char>& keep) {
   const int n = static_cast<int>(x.size()), half = static_cast<int>(h.size() / 2);
-  std::vector<double> y(x.size());
+  std::vector<double> y(x.size(), 0.0);
   for (int i = 0; i < n; ++i) {
+    if (!keep[static_cast<size_t>(i)]) continue;
     double acc = 0.0, wsum = 0.0;
     const int k0 = std::max(-half, -i), k1 = std::min(half, n - 1 - i);
     for (int k = k0; k <= k1; ++k) {
@@ -359,14 +362,26 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   }
   if (t_ext.size() < 3) throw InputError("InitialiseSegment: no usable magnetometer samples in [" + Num(t0_s) + ", " + Num(t1_s) + "] s");
   const double sample_rate = static_cast<double>(t_ext.size() - 1) / (t_ext.back() - t_ext.front());
-  if (half > 0 && options.lowpass_cutoff_hz < 0.5 * sample_rate) {
+  // The samples in the window, every `decimation`-th of them once low-passed: at least 5 per
+  // period of the cutoff (333/s with 20 Hz: every 3rd, 111/s, ~20 per spin turn), the filter
+  // evaluated at those only (seed 1's initialisation of a 240 s anchor: ~1/3 of its time was the
+  // raw-rate filter, phases and fits).
+  const bool filter = half > 0 && options.lowpass_cutoff_hz < 0.5 * sample_rate;
+  const int decimation = filter ? std::max(1, static_cast<int>(std::floor(sample_rate / (5.0 * options.lowpass_cutoff_hz)))) : 1;
+  std::vector<char> keep(t_ext.size(), 0);
+  {
+    size_t k = 0;
+    for (size_t i = 0; i < t_ext.size(); ++i)
+      if (t_ext[i] >= t0_s && t_ext[i] <= t1_s && k++ % static_cast<size_t>(decimation) == 0) keep[i] = 1;
+  }
+  if (filter) {
     const std::vector<double> h = LowpassKernel(options.lowpass_cutoff_hz, sample_rate, half);
-    for (int c = 0; c < 3; ++c) m_ext[c] = ApplyKernel(m_ext[c], h);
+    for (int c = 0; c < 3; ++c) m_ext[c] = ApplyKernel(m_ext[c], h, keep);
   }
   std::vector<double> t;
   std::vector<Eigen::Vector3d> m;  // sensor-axis readings [mG]
   for (size_t i = 0; i < t_ext.size(); ++i) {
-    if (t_ext[i] < t0_s || t_ext[i] > t1_s) continue;
+    if (!keep[i]) continue;
     t.push_back(t_ext[i]);
     m.emplace_back(m_ext[0][i], m_ext[1][i], m_ext[2][i]);
   }
@@ -460,7 +475,9 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   // ---- 3. Axial sinusoid: w_p, t_max, (alpha, beta_H) branches. ----
   {
     std::vector<double> ta, ua;
-    for (size_t i = 0; i < n; i += options.axial_decimation) {
+    // The option counts the telemetry's samples: about as many of the kept ones.
+    const size_t axial_step = static_cast<size_t>(std::max(1L, std::lround(static_cast<double>(options.axial_decimation) / decimation)));
+    for (size_t i = 0; i < n; i += axial_step) {
       ta.push_back(t[i]);
       ua.push_back(hB[i](0) / field_mag[i]);
     }
@@ -633,12 +650,14 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   calib.lunar_mu[0] = lunar_mu;
 
   std::vector<InitHypothesis> all;
+  const size_t score_step =  // as the axial fit's
+      static_cast<size_t>(std::max(1L, std::lround(static_cast<double>(options.score_decimation) / decimation)));
   for (const Candidate& cand : candidates) {
     const Branch& br = branches[cand.branch];
     const ConingParams<double> p = CandidateParams(br, ax, t_ref, h_NED, e1, e2, cand.eta);
     double mag_ss = 0.0;
     size_t mag_n = 0;
-    for (size_t i = 0; i < n; i += options.score_decimation) {
+    for (size_t i = 0; i < n; i += score_step) {
       const Eigen::Vector3d pred =
           RotationNedFromBody(p, t[i]).transpose() * NedFromNeu<double>(env.FieldN(t[i]));
       mag_ss += (pred - hB[i]).squaredNorm();

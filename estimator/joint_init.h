@@ -85,8 +85,11 @@ struct JointInitOptions {
   double min_precession_period_s = 1.0;  ///< shortest precession period searched [s]
   /// Longest precession period searched [s]; 0: 2 x the window length.
   double max_precession_period_s = 0.0;
-  int axial_decimation = 8;          ///< use every n-th sample in the axial fit, >= 1
-  int score_decimation = 4;          ///< use every n-th sample in the magnetometer score, >= 1
+  /// Use about every n-th telemetry sample (>= 1) in the axial fit and in the magnetometer score
+  /// (of the low-passed samples the initialisation keeps, at least 5 per cutoff period: every
+  /// round(n / their decimation)-th, at least every one).
+  int axial_decimation = 8;
+  int score_decimation = 4;
   double eta_grid_step_rad = 0.5 * kDegToRad;  ///< grid step of the azimuth of L about H [rad]
   double environment_step_s = 0.5;   ///< spacing of the environment samples [s], > 0
   double magnetometer_sigma_mG = 5.0;    ///< scale of the magnetometer residual in the score [mG]
