@@ -481,7 +481,9 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
       row += problem->GetCostFunctionForResidualBlock(id)->num_residuals();
     }
   }
-  problem->Evaluate(eo, nullptr, rows ? &rows->residuals : nullptr, nullptr, &crs);
+  if (!problem->Evaluate(eo, nullptr, rows ? &rows->residuals : nullptr, nullptr, &crs))
+    throw ComputationError("covariance: the Jacobian at the solution is not finite (a residual or derivative is NaN "
+                           "or infinite)");
   Eigen::MatrixXd M = NormalMatrix(crs, free_cols);  // J^T J, then S, then the covariance
   Observability unused;
   const bool analyse = observability != nullptr;
@@ -559,7 +561,7 @@ SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std:
   for (double* b : blocks) n += problem->ParameterBlockTangentSize(b);
   if (n == 0) return out;
   ceres::CRSMatrix crs;
-  problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs);
+  if (!problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs)) return out;  // not ok: non-finite rows
   const Eigen::MatrixXd M = NormalMatrix(crs, n);
   out.scale_ = M.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
   // S's lower triangle, sparse, on the Jacobian's structure: every pair of columns a row holds,

@@ -439,7 +439,13 @@ class Stage {
     // full one where the sparse factor does not apply (TangentCovariance's pseudo-inverse).
     const SelectedCovariance selected = SelectedTangentCovariance(&p, blocks);
     Eigen::MatrixXd P_full;
-    if (!selected.ok()) P_full = TangentCovariance(&p, blocks, {}, {}, nullptr);  // no observability analysis
+    if (!selected.ok()) {
+      try {
+        P_full = TangentCovariance(&p, blocks, {}, {}, nullptr);  // no observability analysis
+      } catch (const ComputationError&) {
+        return 0.0;  // non-finite rows at this point: the noise is kept as it is
+      }
+    }
     const int cols = selected.ok() ? selected.size() : static_cast<int>(P_full.rows());
     const auto P = [&](int a, int b) { return selected.ok() ? selected(a, b) : P_full(a, b); };
     ceres::Problem::EvaluateOptions eo;
@@ -447,7 +453,11 @@ class Stage {
     for (const auto& j : joins) eo.residual_blocks.push_back(j.second);
     std::vector<double> e;
     ceres::CRSMatrix J;
-    p.Evaluate(eo, nullptr, &e, nullptr, &J);
+    // A failed evaluation (a track that diverged at this point: non-finite rows) leaves e and J
+    // empty: the noise is kept as it is.
+    if (!p.Evaluate(eo, nullptr, &e, nullptr, &J) || e.size() != static_cast<size_t>(J.num_rows) ||
+        e.size() != kSpinDefectRows * joins.size())
+      return 0.0;
     // Per join, the h rows (3-5) and the log torque row (7).
     std::vector<double> e2(n - 1, 0.0), red(n - 1, 0.0), e2_d(n - 1, 0.0), red_d(n - 1, 0.0);
     std::vector<char> has(n - 1, 0);
