@@ -337,7 +337,7 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   // ---- 1. Volts -> mG, low-pass, body components. ----
   const VendorCurve curve(cfg.magnetometer.vendor_calibration.field_mG,
                           cfg.magnetometer.vendor_calibration.volts);
-  const int half = options.lowpass_half_taps;
+  int half = options.lowpass_half_taps;
   size_t i_begin = std::lower_bound(mag.t_s.begin(), mag.t_s.end(), t0_s) - mag.t_s.begin();
   size_t i_end = std::upper_bound(mag.t_s.begin(), mag.t_s.end(), t1_s) - mag.t_s.begin();
   const size_t e_begin = i_begin >= static_cast<size_t>(half) ? i_begin - half : 0;
@@ -362,6 +362,13 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   }
   if (t_ext.size() < 3) throw InputError("InitialiseSegment: no usable magnetometer samples in [" + Num(t0_s) + ", " + Num(t1_s) + "] s");
   const double sample_rate = static_cast<double>(t_ext.size() - 1) / (t_ext.back() - t_ext.front());
+  // The kernel at least as long as its cutoff needs: a Blackman-windowed sinc of 2 half + 1 taps
+  // has a transition band ~5.5 fs / (2 half + 1) wide, so from 4.5 fs / cutoff taps on the motor
+  // line (~50 Hz) stays in the stopband of the 20 Hz cutoff. The option's 40 at 333/s; 112 at
+  // 1000/s, where 40 had let the line through and the lateral phase failed (the wrong branch,
+  // tests/estimator/joint_init_test.cc).
+  if (half > 0 && options.lowpass_cutoff_hz > 0.0)
+    half = std::max(half, static_cast<int>(std::ceil(0.5 * (4.5 * sample_rate / options.lowpass_cutoff_hz - 1.0))));
   // The samples in the window, every `decimation`-th of them once low-passed: at least 5 per
   // period of the cutoff (333/s with 20 Hz: every 3rd, 111/s, ~20 per spin turn), the filter
   // evaluated at those only (seed 1's initialisation of a 240 s anchor: ~1/3 of its time was the

@@ -126,7 +126,8 @@ class SpinTrackTangents {
 /// The SpinNodeJet track, which only gives the costs their Jacobians (their residuals always come
 /// from the double track on the interval's grid), may be integrated on a grid jacobian_step_factor
 /// times coarser (SpinGrid::Coarsened; the factor must divide the grid's steps, else the grid's own
-/// is used). Its 14-slot Jets are most of a growth solve's time; at twice the step the
+/// is used). Its 14-slot Jets were about half of the growth's time (at twice the step seed 1's
+/// growth took 0.73 s instead of 1.00 s); at twice the step the
 /// derivatives differ from the fine grid's by RK4's h^4 error on the sensitivities (5e-6 of their
 /// scale in tests/problems/dynamic_residuals_test.cc), which moves a Gauss-Newton step, not the
 /// optimum: the residuals are the fine grid's.

@@ -26,6 +26,7 @@ struct SimSetup {
   std::optional<std::uint64_t> seed;
   double noise_sigma_V = -1.0;  ///< < 0: the preset's
   bool motor = false;           ///< switch the motor line on (clean cone only)
+  double mag_rate_hz = 0.0;     ///< > 0: the magnetometer telemetered at this rate instead
 };
 
 SimulationResult RunSim(const SimSetup& s) {
@@ -38,7 +39,9 @@ SimulationResult RunSim(const SimSetup& s) {
   // estimator's priors absorb their per-flight errors later, not the initialisation).
   c.lunar_sensor.mu_error_sigma_rad = 0.0;
   c.lunar_sensor.clock_offset_sigma_s = 0.0;
-  return Simulate(c, LoadFlightConfig(c.FlightPath()), s.seed);
+  FlightConfig flight = LoadFlightConfig(c.FlightPath());
+  if (s.mag_rate_hz > 0.0) flight.magnetometer.sample_rate_hz = s.mag_rate_hz;
+  return Simulate(c, flight, s.seed);
 }
 
 /// The truth's closed form at t_s (from the truth state, only for checking).
@@ -197,6 +200,21 @@ TEST(JointInit, A09PresetOtherSeedMoreNoise) {
   const SimulationResult r = RunSim(s);
   const Errors e = Evaluate(r, 120.0, 160.0, "A09.209-1 preset, noise 0.006 V, seed 12345");
   ExpectWithinBrief(e, 3.0);
+}
+
+// Telemetry at other rates than the 333/s the initialisation's decimation was measured on: at
+// 100/s it keeps every low-passed sample (at least 5 per period of its 20 Hz cutoff), at 1000/s
+// every 10th.
+TEST(JointInit, A09PresetAtOtherTelemetryRates) {
+  for (double rate : {100.0, 1000.0}) {
+    SimSetup s;
+    s.preset = "a09_209_1.yaml";
+    s.mag_rate_hz = rate;
+    const SimulationResult r = RunSim(s);
+    ASSERT_NEAR(static_cast<double>(r.bundle.magnetometer.t_s.size()) / 40.0, rate, 0.02 * rate);
+    const Errors e = Evaluate(r, 120.0, 160.0, "A09.209-1 preset at " + std::to_string(rate) + " samples/s");
+    ExpectWithinBrief(e, 3.0);
+  }
 }
 
 TEST(JointInit, RejectsBadInput) {
