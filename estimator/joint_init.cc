@@ -367,8 +367,8 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   // line (~50 Hz) stays in the stopband of the 20 Hz cutoff. The option's 40 at 333/s; 112 at
   // 1000/s, where 40 had let the line through and the lateral phase failed (the wrong branch,
   // tests/estimator/joint_init_test.cc).
-  if (half > 0 && options.lowpass_cutoff_hz > 0.0)
-    half = std::max(half, static_cast<int>(std::ceil(0.5 * (4.5 * sample_rate / options.lowpass_cutoff_hz - 1.0))));
+  if (half > 0 && options.lowpass_cutoff_hz > 0.0)  // (at most the option's bound, 10000)
+    half = std::max(half, static_cast<int>(std::min(10000.0, std::ceil(0.5 * (4.5 * sample_rate / options.lowpass_cutoff_hz - 1.0)))));
   // The samples in the window, every `decimation`-th of them once low-passed: at least 5 per
   // period of the cutoff (333/s with 20 Hz: every 3rd, 111/s, ~20 per spin turn), the filter
   // evaluated at those only (seed 1's initialisation of a 240 s anchor: ~1/3 of its time was the
