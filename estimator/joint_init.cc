@@ -28,8 +28,8 @@ std::string Num(double v) {
   return s.str();
 }
 
-/// Filter by sample index; near the ends the kernel is truncated and renormalised.
-/// x filtered by the symmetric kernel h at the indices where keep[i] (the others are left 0).
+/// x filtered by the symmetric kernel h at the indices where keep[i] (the others are left 0), by
+/// sample index; near the ends the kernel is truncated and renormalised.
 std::vector<double> ApplyKernel(const std::vector<double>& x, const std::vector<double>& h,
                                 const std::vector<char>& keep) {
   const int n = static_cast<int>(x.size()), half = static_cast<int>(h.size() / 2);
@@ -375,6 +375,10 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   // raw-rate filter, phases and fits).
   const bool filter = half > 0 && options.lowpass_cutoff_hz < 0.5 * sample_rate;
   const int decimation = filter ? std::max(1, static_cast<int>(std::floor(sample_rate / (5.0 * options.lowpass_cutoff_hz)))) : 1;
+  // A step the options count in telemetry samples, in the kept ones (about; at least 1).
+  const auto kept_step = [decimation](int telemetry_step) {
+    return static_cast<size_t>(std::max(1L, std::lround(static_cast<double>(telemetry_step) / decimation)));
+  };
   std::vector<char> keep(t_ext.size(), 0);
   {
     size_t k = 0;
@@ -482,8 +486,7 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   // ---- 3. Axial sinusoid: w_p, t_max, (alpha, beta_H) branches. ----
   {
     std::vector<double> ta, ua;
-    // The option counts the telemetry's samples: about as many of the kept ones.
-    const size_t axial_step = static_cast<size_t>(std::max(1L, std::lround(static_cast<double>(options.axial_decimation) / decimation)));
+    const size_t axial_step = kept_step(options.axial_decimation);
     for (size_t i = 0; i < n; i += axial_step) {
       ta.push_back(t[i]);
       ua.push_back(hB[i](0) / field_mag[i]);
@@ -657,8 +660,7 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   calib.lunar_mu[0] = lunar_mu;
 
   std::vector<InitHypothesis> all;
-  const size_t score_step =  // as the axial fit's
-      static_cast<size_t>(std::max(1L, std::lround(static_cast<double>(options.score_decimation) / decimation)));
+  const size_t score_step = kept_step(options.score_decimation);
   for (const Candidate& cand : candidates) {
     const Branch& br = branches[cand.branch];
     const ConingParams<double> p = CandidateParams(br, ax, t_ref, h_NED, e1, e2, cand.eta);

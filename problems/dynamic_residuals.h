@@ -62,6 +62,13 @@ using SpinNodeJet = ceres::Jet<double, kSpinNodeJetSize>;
 constexpr int kSpinDefectRows = 8;  ///< SpinNodeDefectResidual's rows
 constexpr int kSpinDefectAttitudeRows = 3;  ///< its first rows: the attitude continuity
 
+/// [v]x, the matrix of v x (.).
+inline Eigen::Matrix3d CrossMatrix(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0.0, -v(2), v(1), v(2), 0.0, -v(0), -v(1), v(0), 0.0;
+  return m;
+}
+
 /// The attitude sensitivities of a SpinNodeJet track at its grid points, for per-sample
 /// Jacobians in doubles: phi[k] (3 x kSpinNodeSlots) is the derivative of the small rotation
 /// (NED) of the non-rolling frame [e, y, e x y] at t_k with respect to each slot, so that a
@@ -343,9 +350,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       const Eigen::Matrix3d R = SpinTrack<double>::Rotation(st, track.spin_rate() * (s.t_s - t0));
       const Eigen::Vector3d& f = s.field_NED_mG;
       const Eigen::Vector3d b = R.transpose() * f;
-      Eigen::Matrix3d f_cross;
-      f_cross << 0.0, -f(2), f(1), f(2), 0.0, -f(0), -f(1), f(0), 0.0;
-      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = (R.transpose() * f_cross) * tangents->At(s.t_s, st.e);
+      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = (R.transpose() * CrossMatrix(f)) * tangents->At(s.t_s, st.e);
       const Eigen::Vector3d Ab = constants_.axes_B * b;
       const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
       const double tau = s.t_s - constants_.bias_t_ref_s;
@@ -544,11 +549,8 @@ class DynamicLunarCost final : public ceres::CostFunction {
       const J r = model_.ItemResidualOfMoon(it, moon_J, mu);
       residuals[i] = r.a;
       const Eigen::RowVector3d dr_dmoon = r.v.head<3>().transpose();
-      Eigen::Matrix3d moon_cross;
-      moon_cross << 0.0, -it.moon_NED(2), it.moon_NED(1), it.moon_NED(2), 0.0, -it.moon_NED(0), -it.moon_NED(1),
-          it.moon_NED(0), 0.0;
       const Eigen::Matrix<double, 1, kSpinNodeSlots> dr =
-          (dr_dmoon * (R.transpose() * moon_cross)) * tangents->At(t, st.e);
+          (dr_dmoon * (R.transpose() * CrossMatrix(it.moon_NED))) * tangents->At(t, st.e);
       const int row = static_cast<int>(i);
       if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = dr(c);
       if (jacobians[1])

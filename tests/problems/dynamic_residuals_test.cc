@@ -242,27 +242,36 @@ Difference Compare(const ceres::CostFunction& a, const ceres::CostFunction& b, c
   return d;
 }
 
+// The interval's three costs on a cache and their autodiff references; the next node near the
+// integrated end of the fixture's (q1 off by 1e-4).
+struct CacheCosts {
+  std::unique_ptr<ceres::CostFunction> mag, mag_ref, lunar, lunar_ref, defect, defect_ref;
+  std::array<double, 4> q1{};
+  std::array<double, kSpinNodeRateSize> rate1{};
+  CacheCosts(const Fixture& su, const std::shared_ptr<SpinTrackCache>& cache) {
+    const double lambda = DegToRad(60.0);
+    const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
+    std::vector<DynamicLunarItem> items;
+    for (int i = 0; i < 8; ++i) items.push_back({60.1 + 0.2 * i, moon_NED, i % 2 == 0, 0.3 * i - 1.0, 0.01 + 0.001 * i});
+    mag.reset(new DynamicMagnetometerCost(cache, su.samples, su.constants, su.cal.motor));
+    mag_ref.reset(DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
+    lunar.reset(new DynamicLunarCost(cache, items, lambda));
+    lunar_ref.reset(DynamicLunarResidual::Create(su.grid, items, lambda));
+    defect.reset(new SpinNodeDefectCost(cache, 1e-5, 1e-4, 1e-5, 0.01));
+    defect_ref.reset(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5, 0.01));
+    const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
+                                  su.aero.data(), su.rate[4]);
+    NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
+    q1[0] += 1e-4;
+  }
+};
+
 TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
   Fixture su;
   auto cache = std::make_shared<SpinTrackCache>(su.grid);
-  const double lambda = DegToRad(60.0);
-  const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
-  std::vector<DynamicLunarItem> items;
-  for (int i = 0; i < 8; ++i) items.push_back({60.1 + 0.2 * i, moon_NED, i % 2 == 0, 0.3 * i - 1.0, 0.01 + 0.001 * i});
-  std::unique_ptr<ceres::CostFunction> mag(new DynamicMagnetometerCost(cache, su.samples, su.constants, su.cal.motor));
-  std::unique_ptr<ceres::CostFunction> mag_ref(
-      DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
-  std::unique_ptr<ceres::CostFunction> lunar(new DynamicLunarCost(cache, items, lambda));
-  std::unique_ptr<ceres::CostFunction> lunar_ref(DynamicLunarResidual::Create(su.grid, items, lambda));
-  std::unique_ptr<ceres::CostFunction> defect(new SpinNodeDefectCost(cache, 1e-5, 1e-4, 1e-5, 0.01));
-  std::unique_ptr<ceres::CostFunction> defect_ref(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5, 0.01));
+  CacheCosts cc(su, cache);
+  auto& [mag, mag_ref, lunar, lunar_ref, defect, defect_ref, q1, rate1] = cc;
   // Two points A, B; the next node near the integrated end of A.
-  const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
-                                su.aero.data(), su.rate[4]);
-  std::array<double, 4> q1{};
-  std::array<double, kSpinNodeRateSize> rate1{};
-  NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
-  q1[0] += 1e-4;
   rate1[2] -= 2e-4;
   std::array<double, 4> qb = su.q;
   std::array<double, kSpinNodeRateSize> rb = su.rate;
@@ -306,30 +315,15 @@ TEST(SpinTrackCache, CoarseJacobianTrackKeepsTheResidualsAndNearlyTheJacobians) 
   auto cache = std::make_shared<SpinTrackCache>(su.grid, 2);
   ASSERT_EQ(cache->jacobian_grid()->steps, 20);
   EXPECT_EQ(SpinTrackCache(su.grid, 3).jacobian_grid(), su.grid);
-  const double lambda = DegToRad(60.0);
-  const Eigen::Vector3d moon_NED = NedFromNeu<double>(Eigen::Vector3d(-0.4, -0.9, 0.12)).normalized();
-  std::vector<DynamicLunarItem> items;
-  for (int i = 0; i < 8; ++i) items.push_back({60.1 + 0.2 * i, moon_NED, i % 2 == 0, 0.3 * i - 1.0, 0.01 + 0.001 * i});
-  DynamicMagnetometerCost mag(cache, su.samples, su.constants, su.cal.motor);
-  std::unique_ptr<ceres::CostFunction> mag_ref(
-      DynamicMagnetometerResidual::Create(su.grid, su.samples, su.constants, su.cal.motor));
-  DynamicLunarCost lunar(cache, items, lambda);
-  std::unique_ptr<ceres::CostFunction> lunar_ref(DynamicLunarResidual::Create(su.grid, items, lambda));
-  SpinNodeDefectCost defect(cache, 1e-5, 1e-4, 1e-5, 0.01);
-  std::unique_ptr<ceres::CostFunction> defect_ref(SpinNodeDefectResidual::Create(su.grid, 1e-5, 1e-4, 1e-5, 0.01));
-  const SpinTrack<double> track(*su.grid, SpinStateFromNode(su.q.data(), su.rate.data()), su.rate[3],
-                                su.aero.data(), su.rate[4]);
-  std::array<double, 4> q1{};
-  std::array<double, kSpinNodeRateSize> rate1{};
-  NodeFromTrack(track, su.grid->EndTime(), q1.data(), rate1.data());
-  q1[0] += 1e-4;
+  CacheCosts cc(su, cache);
+  auto& [mag, mag_ref, lunar, lunar_ref, defect, defect_ref, q1, rate1] = cc;
   const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};
   const double* pm[5] = {su.q.data(), su.rate.data(), su.aero.data(), su.cal.bias.data(), su.cal.induced.data()};
   const double* pl[5] = {su.q.data(), su.rate.data(), su.aero.data(), clock, mu};
   const double* pd[5] = {su.q.data(), su.rate.data(), su.aero.data(), q1.data(), rate1.data()};
-  const Difference dm = Compare(mag, *mag_ref, pm);
-  const Difference dl = Compare(lunar, *lunar_ref, pl);
-  const Difference dd = Compare(defect, *defect_ref, pd);
+  const Difference dm = Compare(*mag, *mag_ref, pm);
+  const Difference dl = Compare(*lunar, *lunar_ref, pl);
+  const Difference dd = Compare(*defect, *defect_ref, pd);
   std::printf("coarse Jacobian track: worst Jacobian difference / scale: magnetometer %.2e, lunar %.2e, defect %.2e\n",
               dm.jacobian / dm.scale, dl.jacobian / dl.scale, dd.jacobian / dd.scale);
   EXPECT_LT(dm.residual, 1e-9);
