@@ -11,7 +11,7 @@ models/vendor_curve.h, models/lunar_sensor.h):
   b = R^T f_NED,  s = A b (A rows: sensor axes from the mounting),
   m = (I + Bmat) s + c0 + c1 tau + c2 tau^2 (tau = t - bias_t_ref),  V = PCHIP_Figure19(m)  [V]
   magnetometer residual (V - V_lowpassed) / sigma_axis, on the low-passed decimated samples
-  (Blackman windowed sinc, JointOptions defaults: cutoff 35 Hz, 100 half taps, decimation 3, the
+  (Blackman windowed sinc, the run's cutoff, half taps and decimation from summary.json, the
   same despiking and weight-0 rules);
   readout residual g = m_B . n_B / |m_B| at t_stamp - clock, sigma_g; lunar angle residual
   wrap(atan2(m . x, m . up) - (pi/2 - lambda) - measured) / sigma;
@@ -123,7 +123,8 @@ class Problem:
                                   else bool(opts.get("use_sensor_angles", True)))
         dec = int(opts.get("decimation", 3))
         cutoff = float(opts.get("lowpass_cutoff_hz", 35.0))
-        half = a.half_taps
+        # The lengths the run used (summary.json options since session 11; before, the defaults).
+        half = a.half_taps if a.half_taps is not None else int(opts.get("lowpass_half_taps", 100))
         timing_sigma = float(opts.get("readout_timing_sigma_s", 0.001))
 
         # Anchor piece and its starting values.
@@ -384,7 +385,8 @@ def main():
     ap.add_argument("--spinaxis", default=default_spinaxis())
     ap.add_argument("--method", default="trf", choices=["trf", "lm"])
     ap.add_argument("--perturb", type=float, default=1.0, help="start = joint solution + this x the steps above (1)")
-    ap.add_argument("--half-taps", type=int, default=100, help="low-pass half length (JointOptions default 100)")
+    ap.add_argument("--half-taps", type=int, default=None,
+                    help="low-pass half length (default: the run's, summary.json options.lowpass_half_taps)")
     ap.add_argument("--sensor-angles", type=int, default=None,
                     help="0/1: override the solution's use_sensor_angles (default: as summary.json options)")
     ap.add_argument("--fix-calibration", action="store_true",

@@ -64,8 +64,8 @@ void GyroFusionOptions::Check() const {
   if (!(gyro_angle_sigma_deg > 0.0)) fail("gyro_angle_sigma_deg must be > 0");
   if (!(drift_bias_prior_sigma_deg > 0.0) || !(drift_rate_prior_sigma_deg_s > 0.0)) fail("drift prior sigmas must be > 0");
   if (!(lowpass_cutoff_hz > 0.0)) fail("lowpass_cutoff_hz must be > 0");
-  if (lowpass_half_taps < 1 || lowpass_half_taps > 1000) fail("lowpass_half_taps must be in [1, 1000]");
-  if (magnetometer_decimation < 1) fail("magnetometer_decimation must be >= 1");
+  if (lowpass_half_taps < 0 || lowpass_half_taps > 10000) fail("lowpass_half_taps must be in [1, 10000], or 0 (auto)");
+  if (magnetometer_decimation < 0) fail("magnetometer_decimation must be >= 1, or 0 (auto)");
   if (!(magnetometer_sigma_v > 0.0)) fail("magnetometer_sigma_v must be > 0");
   if (!(induced_prior_sigma > 0.0) || !(bias_rate_prior_sigma_mG_per_s > 0.0) ||
       !(bias_accel_prior_sigma_mG_per_s2 > 0.0))
@@ -114,7 +114,9 @@ GyroFusionResult FuseGyroMagnetometer(const FlightBundle& bundle, const GyroPipe
   std::vector<double> dts;
   for (size_t i = 1; i < mag.size(); i += 97) dts.push_back(mag.t_s[i] - mag.t_s[i - 1]);
   const double dt = MedianOf(dts);
-  const int half = o.lowpass_half_taps;
+  const int half = o.lowpass_half_taps > 0 ? o.lowpass_half_taps : SamplesAtRate(40, 1.0 / dt, 10000);
+  const size_t decimation = static_cast<size_t>(
+      o.magnetometer_decimation > 0 ? o.magnetometer_decimation : SamplesAtRate(8, 1.0 / dt, 100000));
   const std::vector<double> kernel = LowpassKernel(o.lowpass_cutoff_hz, 1.0 / dt, half);
   const size_t n = mag.size();
   const std::vector<const std::vector<double>*> channels = {&mag.x_v, &mag.y_v, &mag.z_v};
@@ -150,7 +152,7 @@ GyroFusionResult FuseGyroMagnetometer(const FlightBundle& bundle, const GyroPipe
   std::vector<MagSample> ms;
   const size_t h = static_cast<size_t>(std::max(half, 2));
   size_t i = static_cast<size_t>(std::lower_bound(mag.t_s.begin(), mag.t_s.end(), t0) - mag.t_s.begin());
-  for (i = std::max(i, h); i + h < n && mag.t_s[i] <= t1; i += static_cast<size_t>(o.magnetometer_decimation)) {
+  for (i = std::max(i, h); i + h < n && mag.t_s[i] <= t1; i += decimation) {
     const bool uniform = std::abs(mag.t_s[i + half] - mag.t_s[i - half] - 2 * half * dt) < 0.5 * dt;
     bool near_bad = false;
     for (size_t j = i - 2; j <= i + 2; ++j) near_bad = near_bad || bad[j];

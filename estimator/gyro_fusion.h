@@ -42,8 +42,10 @@ struct GyroFusionOptions {
   double drift_bias_prior_sigma_deg = 0.5;      ///< [deg]
   double drift_rate_prior_sigma_deg_s = 0.02;   ///< [deg/s] (72 deg/h)
   double lowpass_cutoff_hz = 15.0;    ///< magnetometer low-pass [Hz]
-  int lowpass_half_taps = 40;         ///< FIR half length [raw samples]
-  int magnetometer_decimation = 8;    ///< keep every n-th low-passed sample
+  /// FIR half length [raw samples]; 0 (auto): 0.12 s, 40 samples at 333/s (SamplesAtRate).
+  int lowpass_half_taps = 0;
+  /// Keep every n-th low-passed sample; 0 (auto): every 24 ms, every 8th at 333/s.
+  int magnetometer_decimation = 0;
   double magnetometer_sigma_v = 0.003;  ///< first-solve sigma [V] (re-estimated)
   double induced_prior_sigma = 0.05;    ///< b1..b9 prior [-]
   double bias_rate_prior_sigma_mG_per_s = 0.05;    ///< c1 [mG/s]

@@ -31,6 +31,8 @@
 namespace spinaxis {
 namespace {
 
+constexpr int kMaxLowpassHalfTaps = 10000;  // 60 s of kernel at 333/s, 10 s at 2000/s
+
 using joint_detail::FitData;
 using joint_detail::FitSample;
 using joint_detail::Clock;
@@ -307,9 +309,10 @@ double NormalisedMagRms(const FitData& data, const SegmentBlocks& piece, const C
 void JointOptions::Check() const {
   auto fail = [](const std::string& what) { throw InputError("joint estimator options: " + what); };
   if (!(output_rate_hz > 0.0 && output_rate_hz <= 1000.0)) fail("output_rate_hz must be in (0, 1000]");
-  if (decimation < 1 || decimation > 100) fail("decimation must be in [1, 100]");
+  if (decimation < 0 || decimation > 100) fail("decimation must be in [1, 100], or 0 (auto)");
   if (!(lowpass_cutoff_hz > 0.0)) fail("lowpass_cutoff_hz must be > 0");
-  if (lowpass_half_taps < 1 || lowpass_half_taps > 1000) fail("lowpass_half_taps must be in [1, 1000]");
+  if (lowpass_half_taps < 0 || lowpass_half_taps > kMaxLowpassHalfTaps)
+    fail("lowpass_half_taps must be in [1, " + std::to_string(kMaxLowpassHalfTaps) + "], or 0 (auto)");
   if (!(readout_timing_sigma_s > 0.0)) fail("readout_timing_sigma_s must be > 0");
   if (!(sensor_angle_sigma_deg > 0.0)) fail("sensor_angle_sigma_deg must be > 0");
   if (hypotheses < 1) fail("hypotheses must be >= 1");
@@ -346,6 +349,14 @@ void JointOptions::Check() const {
       !(bias_accel_prior_sigma_mG_per_s2 > 0.0))
     fail("prior sigmas must be > 0");
   if (t_begin_s >= 0.0 && t_end_s >= 0.0 && !(t_end_s > t_begin_s)) fail("t_end_s must be > t_begin_s");
+}
+
+int EffectiveDecimation(const JointOptions& o, double sample_rate_hz) {
+  return o.decimation > 0 ? o.decimation : SamplesAtRate(3, sample_rate_hz, 100000);
+}
+
+int EffectiveLowpassHalfTaps(const JointOptions& o, double sample_rate_hz) {
+  return o.lowpass_half_taps > 0 ? o.lowpass_half_taps : SamplesAtRate(100, sample_rate_hz, kMaxLowpassHalfTaps);
 }
 
 JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
@@ -409,7 +420,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   }
   const std::vector<double>& ts = grid.t_s;
   const std::vector<const std::vector<double>*> channels = {&grid.values[0], &grid.values[1], &grid.values[2]};
-  const int half = o.lowpass_half_taps;
+  sol.magnetometer_rate_hz = 1.0 / dt;
+  sol.decimation = EffectiveDecimation(o, 1.0 / dt);
+  sol.lowpass_half_taps = EffectiveLowpassHalfTaps(o, 1.0 / dt);
+  const int half = sol.lowpass_half_taps;
   const std::vector<double> kernel = LowpassKernel(o.lowpass_cutoff_hz, 1.0 / dt, half);
   const size_t n = ts.size();
   std::vector<char> bad(n, 0);
@@ -457,7 +471,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   size_t first = static_cast<size_t>(std::lower_bound(ts.begin(), ts.end(), t0) - ts.begin());
   first = std::max(first, static_cast<size_t>(std::max({half, kNearFilled, 2})));  // the despike window is +-2
   for (size_t i = first; i + std::max({half, kNearFilled, 2}) < n && ts[i] <= t1;
-       i += static_cast<size_t>(o.decimation)) {
+       i += static_cast<size_t>(sol.decimation)) {
     FitSample fs;
     fs.s.t_s = ts[i];
     // Uniform spacing across the kernel support (no unfilled dropout inside it) and no flagged
@@ -1087,8 +1101,10 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                               .Set("covariance", sol.seconds_covariance)
                               .Set("stages", stages));
   summary.Set("options", JsonValue::MakeObject()
-                             .Set("decimation", o.decimation)
+                             .Set("magnetometer_rate_hz", sol.magnetometer_rate_hz)
+                             .Set("decimation", sol.decimation)
                              .Set("lowpass_cutoff_hz", o.lowpass_cutoff_hz)
+                             .Set("lowpass_half_taps", sol.lowpass_half_taps)
                              .Set("use_readout_times", o.use_readout_times)
                              .Set("use_sensor_angles", o.use_sensor_angles)
                              .Set("use_lunar_angles", o.use_lunar_angles)

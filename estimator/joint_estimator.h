@@ -53,9 +53,13 @@ struct JointOptions {
   double t_begin_s = -1.0;       ///< fit window start [s]; < 0: the config's segments.window
   double t_end_s = -1.0;         ///< fit window end [s]; < 0: the config's segments.window
   double output_rate_hz = 50.0;  ///< attitude.csv rate [Hz]
-  int decimation = 3;            ///< keep every n-th low-passed magnetometer sample, >= 1
+  /// Keep every n-th low-passed magnetometer sample, >= 1; 0 (auto): every 9 ms, i.e. every 3rd
+  /// at 333/s (EffectiveDecimation).
+  int decimation = 0;
   double lowpass_cutoff_hz = 35.0;  ///< magnetometer low-pass cutoff [Hz] (the spin harmonics of the vendor curve stay in)
-  int lowpass_half_taps = 100;   ///< FIR half length [samples at the raw rate] (transition ~9 Hz: the 50 Hz motor line out)
+  /// FIR half length [samples at the raw rate]; 0 (auto): 0.3 s, i.e. 100 at 333/s (transition
+  /// ~9 Hz: the 50 Hz motor line out) (EffectiveLowpassHalfTaps).
+  int lowpass_half_taps = 0;
   bool use_readout_times = true;   ///< lunar readout-time residuals
   bool use_sensor_angles = true;   ///< unsaturated lunar sensor angles
   bool use_lunar_angles = true;    ///< lunar_angles.csv (photometer-derived)
@@ -213,11 +217,20 @@ struct JointSolution {
   std::vector<double> node_times_s;
   std::array<double, kSpinAeroSize> aero{};
   double t_begin_s = 0.0, t_end_s = 0.0;
+  /// The magnetometer's telemetry rate (from the median step) [Hz], and the decimation and
+  /// low-pass half length used at it (JointOptions' values, or what auto gave).
+  double magnetometer_rate_hz = 0.0;
+  int decimation = 0, lowpass_half_taps = 0;
   double seconds_total = 0.0, seconds_solve = 0.0, seconds_covariance = 0.0;
   /// Wall time of each stage in order [s] (summary.json timing_s.stages), e.g. "preprocess",
   /// "anchor", "growth", "all_samples_solve".
   std::vector<std::pair<std::string, double>> stage_seconds;
 };
+
+/// The decimation and the low-pass half length SolveJoint uses at a telemetry rate [Hz]: the
+/// option when set, else (0, auto) the lengths in time of 3 and 100 samples at 333/s.
+int EffectiveDecimation(const JointOptions& options, double sample_rate_hz);
+int EffectiveLowpassHalfTaps(const JointOptions& options, double sample_rate_hz);
 
 /// Run the joint estimator on a bundle. Throws InputError (bad options, nothing to fit in the
 /// window) or ComputationError (no hypothesis, no usable solve).

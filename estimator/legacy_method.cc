@@ -179,7 +179,7 @@ void LegacyOptions::Check() const {
   if (!(txl_min_lunar_fraction >= 0.0 && txl_min_lunar_fraction <= 1.0))
     fail("txl_min_lunar_fraction must be in [0, 1]");
   if (!(lowpass_cutoff_hz > 0.0)) fail("lowpass_cutoff_hz must be > 0 Hz");
-  if (lowpass_half_taps < 1 || lowpass_half_taps > 1000) fail("lowpass_half_taps must be in [1, 1000]");
+  if (lowpass_half_taps < 0 || lowpass_half_taps > 10000) fail("lowpass_half_taps must be in [1, 10000], or 0 (auto)");
   if (!(lsqmag_half_range_mG >= 0.0 && lsqmag_step_mG > 0.0)) fail("LSQMAG grid: range >= 0, step > 0");
   if (lsqmag_half_range_mG / lsqmag_step_mG > 100.0) fail("LSQMAG grid: more than 201 values per axis");
   if (!(zero_axial_tolerance > 0.0 && zero_axial_tolerance < 0.5)) fail("zero_axial_tolerance must be in (0, 0.5)");
@@ -244,7 +244,8 @@ LegacySolution SolveLegacy(const FlightBundle& bundle, const LegacyOptions& o) {
   for (size_t i = 1; i < mag.size(); i += 97) dts.push_back(mag.t_s[i] - mag.t_s[i - 1]);
   const double dt = Median(dts);
   if (o.lowpass_cutoff_hz >= 0.5 / dt) throw InputError("legacy options: lowpass_cutoff_hz is above the Nyquist rate");
-  const std::vector<double> kernel = LowpassKernel(o.lowpass_cutoff_hz, 1.0 / dt, o.lowpass_half_taps);
+  const int half = o.lowpass_half_taps > 0 ? o.lowpass_half_taps : SamplesAtRate(60, 1.0 / dt, 10000);
+  const std::vector<double> kernel = LowpassKernel(o.lowpass_cutoff_hz, 1.0 / dt, half);
   MagnetometerSamples lp;
   lp.t_s = mag.t_s;
   lp.x_v = Lowpass(mag.x_v, kernel);

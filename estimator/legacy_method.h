@@ -42,7 +42,8 @@ struct LegacyOptions {
   /// 50 Hz motor line (section 2.4) so that Appendix A's parabolas see the smooth signal that
   /// section 2.5.1 asks for. The spin is at ~5.7 Hz.
   double lowpass_cutoff_hz = 15.0;
-  int lowpass_half_taps = 60;            ///< FIR half length [samples]
+  /// FIR half length [samples]; 0 (auto): 0.18 s, 60 samples at 333/s (SamplesAtRate).
+  int lowpass_half_taps = 0;
   double lsqmag_half_range_mG = 60.0;    ///< LSQMAG grid alpha_i in [-this, +this] [mG]
   double lsqmag_step_mG = 5.0;           ///< LSQMAG grid step [mG]
   /// Descent: a readout is a "zero axial field" point when |H_x/H| is below this [-] and it is

@@ -26,6 +26,12 @@ std::vector<double> LowpassKernel(double cutoff_hz, double sample_rate_hz, int h
   return h;
 }
 
+int SamplesAtRate(int samples_at_reference, double sample_rate_hz, int max_samples) {
+  const double n = std::round(samples_at_reference * sample_rate_hz / kReferenceTelemetryRateHz);
+  if (!(n >= 1.0)) return 1;  // also a NaN rate
+  return n >= max_samples ? max_samples : static_cast<int>(n);
+}
+
 double Percentile(std::vector<double> v, double p) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());

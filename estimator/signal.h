@@ -10,6 +10,16 @@ namespace spinaxis {
 /// gain, zero phase: cutoff_hz [Hz] at sample_rate_hz [Hz]. The caller checks the arguments.
 std::vector<double> LowpassKernel(double cutoff_hz, double sample_rate_hz, int half_taps);
 
+/// The A09.209-1 magnetometer's telemetry rate [Hz], 1000/3: the rate the estimators' default
+/// lengths in samples were chosen at.
+inline constexpr double kReferenceTelemetryRateHz = 1000.0 / 3.0;
+
+/// A length of samples_at_reference samples at kReferenceTelemetryRateHz, the same length in
+/// time at sample_rate_hz [Hz]: round(samples_at_reference x sample_rate_hz / 333.3), at least
+/// 1 and at most max_samples. So a kernel keeps its transition band in Hz and a decimation its
+/// kept rate when a flight is telemetered at another rate.
+int SamplesAtRate(int samples_at_reference, double sample_rate_hz, int max_samples);
+
 /// The p-quantile (p in [0, 1]) of v, linear between order statistics; NaN when v is empty.
 double Percentile(std::vector<double> v, double p);
 

@@ -52,7 +52,7 @@ const std::map<std::string, JointSetter>& JointSetters() {
       {"sensor_angle_sigma_deg",
        [](const YamlNode& n, JointOptions* o) { o->sensor_angle_sigma_deg = n.AsNumber(NumberRule::Positive()); }},
       {"decimation", [](const YamlNode& n, JointOptions* o) {
-         o->decimation = static_cast<int>(n.AsInteger(NumberRule::Closed(1, 100)));
+         o->decimation = static_cast<int>(n.AsInteger(NumberRule::Closed(0, 100)));  // 0: auto
        }},
       {"hypotheses", [](const YamlNode& n, JointOptions* o) {
          o->hypotheses = static_cast<int>(n.AsInteger(NumberRule::Closed(1, 100)));

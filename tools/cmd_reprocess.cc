@@ -101,10 +101,10 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
                   "joint: magnetometer low-pass cutoff [Hz]")
       ->capture_default_str();
   cmd->add_option("--lowpass-half-taps", o->joint.lowpass_half_taps,
-                  "joint: low-pass half length [raw samples]")
+                  "joint: low-pass half length [raw samples]; 0 (auto): 0.3 s of samples, 100 at 333/s")
       ->capture_default_str();
   cmd->add_option("--decimation", o->joint.decimation,
-                  "joint: keep every n-th low-passed magnetometer sample")
+                  "joint: keep every n-th low-passed magnetometer sample; 0 (auto): one per 9 ms, every 3rd at 333/s")
       ->capture_default_str();
   cmd->add_option("--hypotheses", o->joint.hypotheses, "joint: initial hypotheses tried")
       ->capture_default_str();

@@ -2,6 +2,7 @@
 #include "estimator/joint_estimator.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -289,12 +290,14 @@ TEST(JointEstimator, LowPassedSamplesMeetTheLowPassedPrediction) {
   JointOptions o;
   o.t_begin_s = 85.0;  // across the split at 90.2 s: the dynamic model
   o.t_end_s = 115.0;
-  const std::vector<double> h = LowpassKernel(o.lowpass_cutoff_hz, 333.0, o.lowpass_half_taps);
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_EQ(sol.lowpass_half_taps, 100);  // auto at 333/s
+  EXPECT_EQ(sol.decimation, 3);
+  const std::vector<double> h = LowpassKernel(o.lowpass_cutoff_hz, 333.0, sol.lowpass_half_taps);
   double gain2 = 0.0;
   for (double v : h) gain2 += v * v;
   const double noise_V = c.magnetometer.noise_sigma_V * std::sqrt(gain2);
-  const JointSolution sol = SolveJoint(sim.bundle, o);
-  ASSERT_TRUE(sol.dynamic);
   for (int j = 0; j < 3; ++j) EXPECT_NEAR(sol.magnetometer_rms_v(j) / noise_V, 1.0, 0.05) << "axis " << j;
   o.lowpass_prediction = false;
   const JointSolution at_sample_time = SolveJoint(sim.bundle, o);
@@ -398,10 +401,36 @@ TEST(JointEstimator, HeldLogTorqueOffsetsLeaveTheLayeredAtmospheresError) {
   EXPECT_GT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 0.07);
 }
 
+TEST(JointEstimator, AutoLengthsFollowTheTelemetryRate) {
+  // The lengths in time of 3 and 100 samples at 333/s; a set option is kept as it is.
+  JointOptions o;
+  const std::vector<std::array<double, 3>> rate_decimation_half = {
+      {1000.0 / 3.0, 3, 100}, {333.0, 3, 100}, {100.0, 1, 30}, {1000.0, 9, 300}, {2000.0, 18, 600},
+      {1e6, 9000, 10000}};
+  for (const auto& [rate_hz, decimation, half] : rate_decimation_half) {
+    EXPECT_EQ(EffectiveDecimation(o, rate_hz), decimation) << rate_hz;
+    EXPECT_EQ(EffectiveLowpassHalfTaps(o, rate_hz), half) << rate_hz;
+  }
+  EXPECT_EQ(EffectiveDecimation(o, 10.0), 1);
+  EXPECT_EQ(EffectiveLowpassHalfTaps(o, 1.0), 1);
+  o.decimation = 5;
+  o.lowpass_half_taps = 77;
+  EXPECT_EQ(EffectiveDecimation(o, 2000.0), 5);
+  EXPECT_EQ(EffectiveLowpassHalfTaps(o, 2000.0), 77);
+}
+
 TEST(JointEstimator, BadOptionsAreInputErrors) {
   JointOptions o;
-  o.decimation = 0;
+  o.decimation = -1;
   EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.lowpass_half_taps = 10001;
+  EXPECT_THROW(o.Check(), InputError);
+  o = JointOptions();
+  o.decimation = 0;  // auto
+  o.lowpass_half_taps = 0;
+  EXPECT_NO_THROW(o.Check());
+  o = JointOptions();
   o = JointOptions();
   o.t_begin_s = 200;
   o.t_end_s = 100;
