@@ -722,9 +722,13 @@ class Stage {
 
 }  // namespace
 
-void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajectory& trajectory,
-                        const JointOptions& o, const SegmentBlocks& anchor, const CalibrationBlocks& cal,
-                        JointSolution* sol) {
+namespace {
+
+// SolveDynamicWindow's steps; local_aero_free: the torque model free in the growth's local solves
+// (else held there, and fitted only where all active nodes are solved together).
+void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Trajectory& trajectory,
+                            const JointOptions& o, const SegmentBlocks& anchor, const CalibrationBlocks& cal,
+                            bool local_aero_free, JointSolution* sol) {
   const auto t_solve = Clock::now();
   StageClock stage(&sol->stage_seconds);
   Stage st(data, config, trajectory, o);
@@ -791,6 +795,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       Scope sc = window(alo, hi, alo, hi, stride);
       sc.join_lo = alo;
       sc.join_hi = std::min(hi, ahi - 1);
+      sc.aero_free = local_aero_free;
       st.Solve(sc, 20);
     }
     if (ahi < n) {
@@ -800,6 +805,7 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
       Scope sc = window(lo, ahi, lo, ahi, stride);
       sc.join_lo = lo > alo ? lo - 1 : alo;
       sc.join_hi = ahi - 1;
+      sc.aero_free = local_aero_free;
       st.Solve(sc, 20);
     }
     // All active nodes together every 20 steps (measured on seeds 1-4: every 10 gave the same
@@ -1040,6 +1046,34 @@ void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajecto
   LunarResidualStatistics(
       data, [&](double t) { return st.Track(st.IntervalAt(t)).RotationAt(t); }, st.cal_, o.use_lunar_angles, sol);
   stage.Mark("lunar_statistics");
+}
+
+}  // namespace
+
+void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const Trajectory& trajectory,
+                        const JointOptions& o, const SegmentBlocks& anchor, const CalibrationBlocks& cal,
+                        JointSolution* sol) {
+  // The growth's local solves see one end of the flight: with the torque model free there each
+  // fits it to its own altitudes. That follows the flights the model lacks something on (with it
+  // held, configs/sim/a09_209_1_damping.yaml gave 11.5 deg over 5 seeds instead of 0.011, the
+  // mismatch flight err/sigma 1.59 instead of 1.10), but on a flight with a 12 deg cone the two
+  // ends pulled it back and forth until the integration at the other end diverged and no solve
+  // was usable. So that is the fallback: the torque model held in the local solves (fitted every
+  // 20 steps and after), the flight with the 12 deg cone 0.0015 deg, err/sigma 0.75.
+  const JointSolution before = *sol;
+  const auto t_first = Clock::now();
+  try {
+    SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, true, sol);
+  } catch (const ComputationError& e) {
+    const double first_s = Seconds(t_first, Clock::now());
+    std::vector<std::pair<std::string, double>> stages = sol->stage_seconds;
+    for (size_t k = before.stage_seconds.size(); k < stages.size(); ++k) stages[k].first = "failed_" + stages[k].first;
+    *sol = before;
+    sol->stage_seconds = std::move(stages);
+    sol->growth_fallback = e.what();
+    SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, false, sol);
+    sol->seconds_solve += first_s;  // the first try's time is the run's too
+  }
 }
 
 }  // namespace spinaxis::joint_detail

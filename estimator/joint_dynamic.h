@@ -15,7 +15,9 @@
 //      intervals and the torque model (bounded at 5 prior sigmas in every solve) are solved on
 //      every dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes
 //      together; a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is
-//      rolled back; the log torque offsets held at 0;
+//      rolled back; the log torque offsets held at 0; should no solve be usable in the end (a
+//      ComputationError), all of it once more with the torque model held in the local solves
+//      (JointSolution::growth_fallback says why);
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
 //      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise, the log
 //      torque offsets free (with a prior about 0 where the torque matters, held where it does not:
@@ -39,7 +41,7 @@ namespace spinaxis::joint_detail {
 /// attitude, calibration, parameters, observability, residual statistics, pieces (one per
 /// interval: the osculating coning of its node) and the dynamic fields. Throws ComputationError
 /// when no solve is usable.
-void SolveDynamicWindow(FitData data, const FlightConfig& config, const Trajectory& trajectory,
+void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const Trajectory& trajectory,
                         const JointOptions& o, const SegmentBlocks& anchor, const CalibrationBlocks& cal,
                         JointSolution* sol);
 

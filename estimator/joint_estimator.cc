@@ -1044,7 +1044,8 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                                  .Set("noise_estimation_passes", sol.noise_passes)
                                  .Set("final_cost", sol.final_cost)
                                  .Set("hypothesis", sol.hypothesis)
-                                 .Set("hypotheses_tried", sol.hypotheses_tried));
+                                 .Set("hypotheses_tried", sol.hypotheses_tried)
+                                 .Set("growth_fallback", sol.growth_fallback));
   JsonValue pieces = JsonValue::MakeArray();
   for (size_t k = 0; k < sol.pieces.size(); ++k) {
     const SegmentBlocks& p = sol.pieces[k];
@@ -1122,6 +1123,8 @@ std::string JointSolutionText(const JointSolution& s) {
                 s.t_begin_s, s.t_end_s, s.converged ? "converged" : "NOT converged", s.iterations,
                 s.hypotheses_tried, s.hypothesis.c_str());
   out << buf;
+  if (!s.growth_fallback.empty())
+    out << "  the growth with the torque model held in its local solves (the first try: " << s.growth_fallback << ")\n";
   for (const EstimatedParameter& p : s.parameters) {
     if (p.name.rfind("induced", 0) == 0 || p.name.rfind("bias.c1", 0) == 0 ||
         p.name.rfind("bias.c2", 0) == 0)

@@ -207,6 +207,10 @@ struct JointSolution {
   double angle_sigma_scale = 1.0;
   /// Passes of the dynamic model's noise estimation (0: fixed process noise or torque-free).
   int noise_passes = 0;
+  /// The dynamic model: empty when its growth's local solves fitted the torque model; else why
+  /// that try ended without a usable solve, and the solution is the fallback's, with the torque
+  /// model held in the local solves (estimator/joint_dynamic.h, step 3).
+  std::string growth_fallback;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;

@@ -303,6 +303,14 @@ class SpinTrack {
   const T& log_torque() const { return log_torque_; }
   const SpinGrid& grid() const { return grid_; }
   const SpinState<T>& FinalState() const { return states_.back(); }
+  /// False when the integration left the finite numbers (a step too long for the torque, an
+  /// implausible node): a NaN or an infinity, once reached, stays to the final state.
+  bool Finite() const {
+    const SpinState<T>& s = states_.back();
+    for (int a = 0; a < 3; ++a)
+      if (!FiniteOf(s.e(a)) || !FiniteOf(s.y(a)) || !FiniteOf(s.h(a))) return false;
+    return FiniteOf(n_) && FiniteOf(log_torque_);
+  }
   /// The integrated state at grid point k in [0, grid().steps] (no bounds check beyond assert).
   const SpinState<T>& GridState(int k) const { return states_[static_cast<size_t>(k)]; }
 
@@ -311,6 +319,11 @@ class SpinTrack {
   template <typename J>
   static double ScalarOf(const J& v) {
     return v.a;
+  }
+  static bool FiniteOf(const double& v) { return std::isfinite(v); }
+  template <typename J>
+  static bool FiniteOf(const J& v) {
+    return std::isfinite(v.a) && v.v.allFinite();
   }
 
   const SpinGrid& grid_;

@@ -103,6 +103,9 @@ class SpinTrackTangents {
     }
   }
 
+  /// False when the integration left the finite numbers (SpinTrack::Finite).
+  bool Finite() const { return phi_.back().allFinite(); }
+
   /// The sensitivity of R_NED_B at t [s] (within a step of the grid), e the axis there (NED).
   Phi At(double t_s, const Eigen::Vector3d& e_NED) const {
     const double u = (t_s - t0_s_) / step_s_;
@@ -325,10 +328,14 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   }
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    // A track that left the finite numbers is an evaluation Ceres cannot use (false: it shortens
+    // the step), not residuals full of NaN (which Ceres logs in full, every row, before the same).
     const std::shared_ptr<const SpinTrack<double>> double_track = cache_->Track(p[0], p[1], p[2]);
+    if (!double_track->Finite()) return false;
     if (jacobians == nullptr) return model_.Residuals(*double_track, p[3], p[4], residuals);
     const SpinTrack<double>& track = *double_track;
     const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
+    if (!tangents->Finite()) return false;
     const double t0 = track.grid().t0_s;
     const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
     const Eigen::Matrix3d& G = chain.gain_axes();
@@ -528,6 +535,7 @@ class DynamicLunarCost final : public ceres::CostFunction {
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     const std::vector<DynamicLunarItem>& items = model_.items();
     const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
+    if (!track->Finite()) return false;  // as DynamicMagnetometerCost
     if (jacobians == nullptr) {
       for (size_t i = 0; i < items.size(); ++i)
         residuals[i] = model_.ItemResidual(items[i], track->RotationAt(items[i].t_stamp_s - p[3][0]), p[4][0]);
@@ -535,6 +543,7 @@ class DynamicLunarCost final : public ceres::CostFunction {
     }
     using J = ceres::Jet<double, 4>;  // moon_B (3), azimuth
     const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
+    if (!tangents->Finite()) return false;
     constexpr double kDt = 1e-5;
     const J mu(p[4][0], 3);
     for (size_t i = 0; i < items.size(); ++i) {
@@ -583,6 +592,7 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<kSpinDefectRows
     const double t_end = cache_->grid()->EndTime();
     if (jacobians == nullptr) {
       const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
+      if (!track->Finite()) return false;  // as DynamicMagnetometerCost
       model_.Rows(track->RotationAt(t_end), track->StateAt(t_end).h, p[1][kSpinNodeRateN], p[1][kSpinNodeRateLogTorque],
                   p[3], p[4], residuals);
       return true;
@@ -591,10 +601,12 @@ class SpinNodeDefectCost final : public ceres::SizedCostFunction<kSpinDefectRows
     using J = ceres::Jet<double, kSpinNodeSlots + kSpinNodeQSize + kSpinNodeRateSize>;
     static_assert(J::DIMENSION % 2 == 0);
     const std::shared_ptr<const SpinTrack<SpinNodeJet>> track = cache_->JetTrack(p[0], p[1], p[2]);
+    if (!track->Finite()) return false;
     const Eigen::Matrix<SpinNodeJet, 3, 3> R11 = track->RotationAt(SpinNodeJet(t_end));
     const Eigen::Matrix<SpinNodeJet, 3, 1> h11 = track->StateAt(SpinNodeJet(t_end)).h;
     // The values from the interval's grid (the Jet track's may be coarser), the derivatives theirs.
     const std::shared_ptr<const SpinTrack<double>> double_track = cache_->Track(p[0], p[1], p[2]);
+    if (!double_track->Finite()) return false;
     const Eigen::Matrix3d R_d = double_track->RotationAt(t_end);
     const Eigen::Vector3d h_d = double_track->StateAt(t_end).h;
     Eigen::Matrix<J, 3, 3> R;

@@ -8,6 +8,7 @@
 #endif
 
 #include <CLI/CLI.hpp>
+#include <glog/logging.h>
 
 #include "models/errors.h"
 #include "tools/commands.h"
@@ -21,6 +22,10 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
 #endif
+  // Ceres's own log lines (glog, to stderr) off below FATAL: each failure they describe reaches
+  // the user as the error the estimator throws, or is one it recovers from (a solve that starts
+  // where the integration diverged, retried by the dynamic stage's fallback).
+  FLAGS_minloglevel = google::GLOG_FATAL;
   CLI::App app{"spinaxis: attitude of spinning sounding rockets from their telemetry"};
   app.set_version_flag("--version", SPINAXIS_VERSION);
   app.require_subcommand(1);

@@ -365,6 +365,26 @@ TEST(JointEstimator, PitchDampingOfAnotherFormIsFittedByTheDampingTerm) {
   EXPECT_LT(sol.aero[3], 0.03);
 }
 
+TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
+  // The A09.209-1 preset with a 12 deg cone instead of 26 (a flight made with another geometry).
+  // The growth's local solves with the torque model free fitted it to each end's altitudes in
+  // turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until the integration at the other
+  // end diverged and no solve was usable ("Residual and Jacobian evaluation failed", and every
+  // row of the failed blocks in Ceres's log). With the torque model held in the local solves:
+  // 0.0015 deg, err/sigma 0.75, chi2 fraction 0.978 (seed 1). The whole window twice (~15 s).
+  SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
+  c.attitude.half_cone_rad = DegToRad(12.0);
+  const SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_NE(sol.growth_fallback.find("no usable solve"), std::string::npos) << sol.growth_fallback;
+  EXPECT_TRUE(sol.converged) << sol.termination;
+  const ErrorStats e = EvaluateAttitude(sim.bundle, sol.attitude).window;
+  EXPECT_LT(e.axis_rms_deg, 0.005);
+  EXPECT_GT(e.error_over_sigma, 0.5);
+  EXPECT_LT(e.error_over_sigma, 1.5);
+}
+
 // configs/sim/a09_209_1_mismatch.yaml seed 1: a layered atmosphere (and 0.8% inertia asymmetry)
 // the torque model's form does not follow. Measured on the whole window: with the nodes' log
 // torque offsets 0.030 deg (err/sigma 1.08), the offsets about +2.4 on ascent and descent (with
