@@ -86,6 +86,13 @@ constexpr double kGlobalMinCostChange = 1e-3;
 // to 3 digits; 3 intervals per local solve instead of 4 (dynamic_grow_window) were as fast on
 // seed 1, not benched; 2 lost the phase).
 constexpr double kGrowthMinCostChange = 1.0;
+// A dynamic solution whose magnetometer RMS on some axis is above this factor x the torque-free
+// anchor's has not followed the motion (SolveDynamicWindow): the clean, mismatch and damping
+// flights' are 0.9-1.1x.
+constexpr double kFailedFitFactor = 3.0;
+// ... and one whose growth ends above this factor x the anchor's RMS is abandoned there (the
+// flights with a 12 and a 6 deg cone that did not follow: 100x).
+constexpr double kHopelessGrowthFactor = 20.0;
 
 // A node's log torque offset / sigma.
 struct LogTorquePrior {
@@ -823,6 +830,21 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   st.LowpassPrediction();  // on the growth's track; again before the all-sample solve
   st.Solve(coarse, o.max_iterations);
   stage.Mark("coarse_solve");
+  {  // A growth far from the motion is not worth the noise passes (SolveDynamicWindow). (Not at
+     // kFailedFitFactor: the mismatch flight with its log torque offsets held is 4x here, 1x after.)
+    const Eigen::Vector3d rms = st.MagRms(0, n);
+    if (!(rms.array() <= kHopelessGrowthFactor * data.constants.sigma.array()).all()) {
+      char buf[200];
+      if (rms.allFinite())
+        std::snprintf(buf, sizeof buf,
+                      "joint estimator (dynamic): magnetometer residuals %.3g %.3g %.3g V at the end of the growth, against "
+                      "the anchor's %.3g %.3g %.3g V",
+                      rms(0), rms(1), rms(2), data.constants.sigma(0), data.constants.sigma(1), data.constants.sigma(2));
+      else
+        std::snprintf(buf, sizeof buf, "joint estimator (dynamic): the integration diverged in the growth");
+      throw ComputationError(buf);
+    }
+  }
   // The noise of the photometer angles and the process noise from the data, each pass solved again.
   for (int pass = 0; pass < kMaxNoisePasses && o.estimate_process_noise; ++pass) {
     const double change = std::max(st.EstimateAngleNoise(), st.EstimateProcessNoise(coarse));
@@ -1060,20 +1082,54 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
   // ends pulled it back and forth until the integration at the other end diverged and no solve
   // was usable. So that is the fallback: the torque model held in the local solves (fitted every
   // 20 steps and after), the flight with the 12 deg cone 0.0015 deg, err/sigma 0.75.
+  // A try failed when no solve was usable (ComputationError), or when its residuals are far
+  // above the torque-free anchor's (data.constants.sigma here): the motion was not followed
+  // (a flight with a 12 deg cone, seed 3: 0.26-0.38 V against 0.0015 V, 18.8 deg).
+  const Eigen::Vector3d anchor_noise_v = data.constants.sigma;
+  sol->anchor_noise_v = anchor_noise_v;
+  const auto misfit = [&](const JointSolution& s) {
+    return !(s.magnetometer_rms_v.array() <= kFailedFitFactor * anchor_noise_v.array()).all();
+  };
   const JointSolution before = *sol;
   const auto t_first = Clock::now();
+  std::string failure;
+  bool first_usable = false;
   try {
     SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, true, sol);
+    first_usable = true;
+    if (misfit(*sol)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "magnetometer residuals %.3g %.3g %.3g V against the anchor's %.3g %.3g %.3g V",
+                    sol->magnetometer_rms_v(0), sol->magnetometer_rms_v(1), sol->magnetometer_rms_v(2),
+                    anchor_noise_v(0), anchor_noise_v(1), anchor_noise_v(2));
+      failure = buf;
+    }
   } catch (const ComputationError& e) {
-    const double first_s = Seconds(t_first, Clock::now());
-    std::vector<std::pair<std::string, double>> stages = sol->stage_seconds;
-    for (size_t k = before.stage_seconds.size(); k < stages.size(); ++k) stages[k].first = "failed_" + stages[k].first;
-    *sol = before;
-    sol->stage_seconds = std::move(stages);
-    sol->growth_fallback = e.what();
-    SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, false, sol);
-    sol->seconds_solve += first_s;  // the first try's time is the run's too
+    failure = e.what();
   }
+  if (failure.empty()) return;
+  const double first_s = Seconds(t_first, Clock::now());
+  const JointSolution first = first_usable ? *sol : before;
+  std::vector<std::pair<std::string, double>> stages = sol->stage_seconds;
+  for (size_t k = before.stage_seconds.size(); k < stages.size(); ++k) stages[k].first = "failed_" + stages[k].first;
+  *sol = before;
+  sol->stage_seconds = std::move(stages);
+  sol->growth_fallback = failure;
+  try {
+    SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, false, sol);
+  } catch (const ComputationError&) {
+    if (!first_usable) throw;
+    *sol = first;  // the first try's misfit, reported as such (JointSolution::fit_failed)
+  }
+  // Of two misfits, the one with the smaller residuals.
+  if (first_usable && misfit(*sol) && first.magnetometer_rms_v.norm() < sol->magnetometer_rms_v.norm()) {
+    std::vector<std::pair<std::string, double>> all = sol->stage_seconds;
+    *sol = first;
+    sol->stage_seconds = std::move(all);
+    sol->growth_fallback = failure + "; the fallback's were larger, the first try kept";
+  }
+  sol->seconds_solve += first_s;  // the first try's time is the run's too
+  sol->fit_failed = misfit(*sol);
 }
 
 }  // namespace spinaxis::joint_detail

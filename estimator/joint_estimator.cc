@@ -1045,7 +1045,10 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
                                  .Set("final_cost", sol.final_cost)
                                  .Set("hypothesis", sol.hypothesis)
                                  .Set("hypotheses_tried", sol.hypotheses_tried)
-                                 .Set("growth_fallback", sol.growth_fallback));
+                                 .Set("growth_fallback", sol.growth_fallback)
+                                 .Set("anchor_noise_v", JsonValue::NumberArray({sol.anchor_noise_v(0), sol.anchor_noise_v(1),
+                                                                                sol.anchor_noise_v(2)}))
+                                 .Set("fit_failed", sol.fit_failed));
   JsonValue pieces = JsonValue::MakeArray();
   for (size_t k = 0; k < sol.pieces.size(); ++k) {
     const SegmentBlocks& p = sol.pieces[k];
@@ -1123,6 +1126,9 @@ std::string JointSolutionText(const JointSolution& s) {
                 s.t_begin_s, s.t_end_s, s.converged ? "converged" : "NOT converged", s.iterations,
                 s.hypotheses_tried, s.hypothesis.c_str());
   out << buf;
+  if (s.fit_failed)
+    out << "  FAILED: the magnetometer residuals are more than 3x the torque-free anchor's; the model did not "
+           "follow the data and this attitude and its sigmas are not to be used\n";
   if (!s.growth_fallback.empty())
     out << "  the growth with the torque model held in its local solves (the first try: " << s.growth_fallback << ")\n";
   for (const EstimatedParameter& p : s.parameters) {

@@ -211,6 +211,12 @@ struct JointSolution {
   /// that try ended without a usable solve, and the solution is the fallback's, with the torque
   /// model held in the local solves (estimator/joint_dynamic.h, step 3).
   std::string growth_fallback;
+  /// The dynamic model: the torque-free anchor's magnetometer RMS per axis [V], which the dynamic
+  /// solution's is compared with; and true when that is above 3x on some axis after the fallback
+  /// too: the model did not follow the data, the attitude and its sigmas are not to be used
+  /// (`reprocess` writes them for diagnosis and exits 1).
+  Eigen::Vector3d anchor_noise_v = Eigen::Vector3d::Zero();
+  bool fit_failed = false;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;

@@ -365,24 +365,54 @@ TEST(JointEstimator, PitchDampingOfAnotherFormIsFittedByTheDampingTerm) {
   EXPECT_LT(sol.aero[3], 0.03);
 }
 
-TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
-  // The A09.209-1 preset with a 12 deg cone instead of 26 (a flight made with another geometry).
-  // The growth's local solves with the torque model free fitted it to each end's altitudes in
-  // turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until the integration at the other
-  // end diverged and no solve was usable ("Residual and Jacobian evaluation failed", and every
-  // row of the failed blocks in Ceres's log). With the torque model held in the local solves:
-  // 0.0015 deg, err/sigma 0.75, chi2 fraction 0.978 (seed 1). The whole window twice (~15 s).
+// The A09.209-1 preset with a smaller cone [deg] (a flight made with another geometry).
+SimulationResult SmallConeFlight(double half_cone_deg, std::uint64_t seed) {
   SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
-  c.attitude.half_cone_rad = DegToRad(12.0);
-  const SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
-  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
-  ASSERT_TRUE(sol.dynamic);
-  EXPECT_NE(sol.growth_fallback.find("no usable solve"), std::string::npos) << sol.growth_fallback;
+  c.attitude.half_cone_rad = DegToRad(half_cone_deg);
+  return Simulate(c, LoadFlightConfig(c.FlightPath()), seed);
+}
+
+void ExpectFollowedAndHonest(const SimulationResult& sim, const JointSolution& sol) {
   EXPECT_TRUE(sol.converged) << sol.termination;
+  EXPECT_FALSE(sol.fit_failed);
   const ErrorStats e = EvaluateAttitude(sim.bundle, sol.attitude).window;
   EXPECT_LT(e.axis_rms_deg, 0.005);
   EXPECT_GT(e.error_over_sigma, 0.5);
   EXPECT_LT(e.error_over_sigma, 1.5);
+}
+
+TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
+  // A 12 deg cone instead of 26. The growth's local solves with the torque model free fitted it to each end's altitudes in
+  // turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until the integration at the other
+  // end diverged and no solve was usable ("Residual and Jacobian evaluation failed", and every
+  // row of the failed blocks in Ceres's log); that try now ends after the growth. With the torque
+  // model held in the local solves: 0.0015 deg, err/sigma 0.75, chi2 fraction 0.978 (seed 1).
+  const SimulationResult sim = SmallConeFlight(12.0, 1);
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_NE(sol.growth_fallback.find("growth"), std::string::npos) << sol.growth_fallback;
+  ExpectFollowedAndHonest(sim, sol);
+}
+
+TEST(JointEstimator, GrowthFallsBackWhereItsResidualsAreFarAboveTheAnchors) {
+  // The same geometry, seed 3: the first try's growth ended usable but 0.28-0.38 V from the data
+  // (the anchor's torque-free fit 0.0024-0.0029 V); it ran on through 10 noise passes to 18.8 deg
+  // with sigmas of 1.7 deg, 34 s. Now the misfit after the growth ends that try: 0.0012 deg,
+  // err/sigma 0.60.
+  const SimulationResult sim = SmallConeFlight(12.0, 3);
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  // (On the bundle written to CSV, 0.28-0.38 V after the growth; in memory here the integration
+  // diverged in it: either ends the try there.)
+  EXPECT_NE(sol.growth_fallback.find("growth"), std::string::npos) << sol.growth_fallback;
+  ExpectFollowedAndHonest(sim, sol);
+}
+
+TEST(JointEstimator, AMotionNeitherGrowthFollowsIsAComputationError) {
+  // A 6 deg cone (seed 1): both growths end 0.18-0.34 V from the data. Not followed (left for
+  // later), and said so, instead of an attitude 17 deg off with sigmas of 1.8 deg.
+  const SimulationResult sim = SmallConeFlight(6.0, 1);
+  EXPECT_THROW(SolveJoint(sim.bundle, JointOptions()), ComputationError);
 }
 
 // configs/sim/a09_209_1_mismatch.yaml seed 1: a layered atmosphere (and 0.8% inertia asymmetry)
