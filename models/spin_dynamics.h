@@ -247,6 +247,12 @@ class SpinTrack {
     rates_.push_back(SpinRates(s, torque0, grid.aero.back().v_hat_NED));
   }
 
+  /// True when StateAt(t_s) is defined: t_s finite and at most one step outside the grid.
+  bool Covers(double t_s) const {
+    const double u = (t_s - grid_.t0_s) / grid_.step_s;
+    return std::isfinite(u) && u >= -1.0 && u <= grid_.steps + 1.0;
+  }
+
   /// The state at t [s] (T: the time may carry derivatives, e.g. a clock offset): the cubic
   /// Hermite of its step; up to one step outside the grid it extrapolates the end step.
   /// Throws InputError for a time that is not finite or more than one step outside the grid.

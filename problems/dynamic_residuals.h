@@ -536,6 +536,11 @@ class DynamicLunarCost final : public ceres::CostFunction {
     const std::vector<DynamicLunarItem>& items = model_.items();
     const std::shared_ptr<const SpinTrack<double>> track = cache_->Track(p[0], p[1], p[2]);
     if (!track->Finite()) return false;  // as DynamicMagnetometerCost
+    // A trial clock offset that puts a readout beyond its interval's track is a step Ceres cannot
+    // take (false), not bad input (StateAt's InputError had ended a run: a 0.33 s trial clock).
+    constexpr double kDt = 1e-5;
+    for (const DynamicLunarItem& it : items)
+      if (!track->Covers(it.t_stamp_s - p[3][0] - kDt) || !track->Covers(it.t_stamp_s - p[3][0] + kDt)) return false;
     if (jacobians == nullptr) {
       for (size_t i = 0; i < items.size(); ++i)
         residuals[i] = model_.ItemResidual(items[i], track->RotationAt(items[i].t_stamp_s - p[3][0]), p[4][0]);
@@ -544,7 +549,6 @@ class DynamicLunarCost final : public ceres::CostFunction {
     using J = ceres::Jet<double, 4>;  // moon_B (3), azimuth
     const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
     if (!tangents->Finite()) return false;
-    constexpr double kDt = 1e-5;
     const J mu(p[4][0], 3);
     for (size_t i = 0; i < items.size(); ++i) {
       const DynamicLunarItem& it = items[i];

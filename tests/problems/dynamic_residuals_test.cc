@@ -306,6 +306,36 @@ TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
   EXPECT_THROW(SpinTrackCache(su.grid, 0), InputError);
 }
 
+TEST(SpinTrackCache, ADivergedTrackOrAReadoutBeyondItIsAFailedEvaluation) {
+  // A torque model 1e13 times the fixture's: the integration at its step leaves the finite
+  // numbers; a trial clock of 0.5 s puts the readouts before the grid. Each is false for Ceres
+  // (a step it shortens), neither NaN residuals nor StateAt's InputError.
+  Fixture su;
+  auto cache = std::make_shared<SpinTrackCache>(su.grid);
+  CacheCosts cc(su, cache);
+  std::array<double, kSpinAeroSize> wild = su.aero;
+  wild[0] += 30.0;
+  const double clock[1] = {0.003}, far_clock[1] = {0.5}, mu[1] = {0.0};
+  const int n_mag = cc.mag->num_residuals(), n_lunar = cc.lunar->num_residuals();
+  std::vector<double> r(static_cast<size_t>(std::max(n_mag, n_lunar)));
+  std::vector<std::vector<double>> jac(5, std::vector<double>(static_cast<size_t>(std::max(n_mag, n_lunar)) * 9));
+  double* J[5] = {jac[0].data(), jac[1].data(), jac[2].data(), jac[3].data(), jac[4].data()};
+  const double* pm[5] = {su.q.data(), su.rate.data(), wild.data(), su.cal.bias.data(), su.cal.induced.data()};
+  const double* pl[5] = {su.q.data(), su.rate.data(), wild.data(), clock, mu};
+  const double* pd[5] = {su.q.data(), su.rate.data(), wild.data(), cc.q1.data(), cc.rate1.data()};
+  for (double** jacobians : {static_cast<double**>(nullptr), J}) {
+    EXPECT_FALSE(cc.mag->Evaluate(pm, r.data(), jacobians));
+    EXPECT_FALSE(cc.lunar->Evaluate(pl, r.data(), jacobians));
+    EXPECT_FALSE(cc.defect->Evaluate(pd, r.data(), jacobians));
+  }
+  const double* near[5] = {su.q.data(), su.rate.data(), su.aero.data(), clock, mu};
+  const double* far[5] = {su.q.data(), su.rate.data(), su.aero.data(), far_clock, mu};
+  for (double** jacobians : {static_cast<double**>(nullptr), J}) {
+    EXPECT_TRUE(cc.lunar->Evaluate(near, r.data(), jacobians));
+    EXPECT_FALSE(cc.lunar->Evaluate(far, r.data(), jacobians));
+  }
+}
+
 // The Jacobians from a SpinNodeJet track at twice the step: the residuals exactly the fine
 // grid's, the Jacobians within 1e-4 of the exact ones (measured 3e-7, 2e-7 and 5e-6 of their scale
 // for the magnetometer, lunar and defect costs: the printed ratios); a factor
