@@ -740,4 +740,18 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
   return out;
 }
 
+Eigen::Vector3d SignalRmsV(const FitData& data) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sum2 = Eigen::Vector3d::Zero();
+  double n = 0.0;
+  for (const FitSample& f : data.mag) {
+    if (!(f.s.weight > 0.0)) continue;
+    sum += f.lowpassed_V;
+    sum2 += f.lowpassed_V.cwiseProduct(f.lowpassed_V);
+    n += 1.0;
+  }
+  if (n < 1.0) return Eigen::Vector3d::Zero();
+  const Eigen::Vector3d mean = sum / n;
+  return (sum2 / n - mean.cwiseProduct(mean)).cwiseMax(0.0).cwiseSqrt();
+}
+
 }  // namespace spinaxis::joint_detail

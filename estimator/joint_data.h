@@ -96,6 +96,16 @@ Eigen::Vector2d AxisTangentError(const Eigen::Vector3d& axis_N, const ElAz& ref)
 SolutionAttitudeRow AttitudeRowWithAxisCovariance(double t_s, const Eigen::Matrix3d& R_NED_B,
                                                   const Eigen::Matrix2d& Pe);
 
+/// The spread of the fitted magnetometer data, per axis: the RMS about its mean of each used
+/// sample's low-passed value [V] (0 without used samples).
+Eigen::Vector3d SignalRmsV(const FitData& data);
+
+/// A fit whose magnetometer residuals leave more than this fraction of the data's spread
+/// unexplained (|rms| over |SignalRmsV|, norms over the three axes) has not followed the motion:
+/// the flights the model follows leave 0.1-0.2%, the failures seen 4-35% (a 6 deg cone; a window
+/// of 51-90 s whose torque-free anchor is 27 s of torque).
+inline constexpr double kFailedFitSignalFraction = 0.01;
+
 /// Fills sol's lunar residual statistics (readout out-of-plane RMS, direct-angle RMS, counts) for
 /// the attitude rotation_at(t) [R_NED_B at magnetometer time t] and the calibration's clock and
 /// lunar azimuth.

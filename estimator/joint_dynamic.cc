@@ -1087,8 +1087,10 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
   // (a flight with a 12 deg cone, seed 3: 0.26-0.38 V against 0.0015 V, 18.8 deg).
   const Eigen::Vector3d anchor_noise_v = data.constants.sigma;
   sol->anchor_noise_v = anchor_noise_v;
+  const double signal_v = SignalRmsV(data).norm();
   const auto misfit = [&](const JointSolution& s) {
-    return !(s.magnetometer_rms_v.array() <= kFailedFitFactor * anchor_noise_v.array()).all();
+    return !(s.magnetometer_rms_v.array() <= kFailedFitFactor * anchor_noise_v.array()).all() ||
+           !(s.magnetometer_rms_v.norm() <= kFailedFitSignalFraction * signal_v);
   };
   const JointSolution before = *sol;
   const auto t_first = Clock::now();
@@ -1098,10 +1100,12 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
     SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, true, sol);
     first_usable = true;
     if (misfit(*sol)) {
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "magnetometer residuals %.3g %.3g %.3g V against the anchor's %.3g %.3g %.3g V",
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "magnetometer residuals %.3g %.3g %.3g V against the anchor's %.3g %.3g %.3g V and the data's "
+                    "spread %.3g V",
                     sol->magnetometer_rms_v(0), sol->magnetometer_rms_v(1), sol->magnetometer_rms_v(2),
-                    anchor_noise_v(0), anchor_noise_v(1), anchor_noise_v(2));
+                    anchor_noise_v(0), anchor_noise_v(1), anchor_noise_v(2), signal_v);
       failure = buf;
     }
   } catch (const ComputationError& e) {

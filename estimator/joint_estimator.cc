@@ -895,6 +895,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   sol.anchor_piece = static_cast<int>(anchor);
   sol.calibration = best.cal;
   sol.magnetometer_rms_v = MagResidualRms(data, assign, best);
+  sol.fit_failed = !(sol.magnetometer_rms_v.norm() <= joint_detail::kFailedFitSignalFraction *
+                                                          joint_detail::SignalRmsV(data).norm());
   for (size_t k = 0; k < best.pieces.size(); ++k)
     sol.piece_magnetometer_rms_v.push_back(MagResidualRms(data, assign, best, static_cast<int>(k)));
   sol.magnetometer_rejected = data.rejected;
@@ -1127,8 +1129,8 @@ std::string JointSolutionText(const JointSolution& s) {
                 s.hypotheses_tried, s.hypothesis.c_str());
   out << buf;
   if (s.fit_failed)
-    out << "  FAILED: the magnetometer residuals are more than 3x the torque-free anchor's; the model did not "
-           "follow the data and this attitude and its sigmas are not to be used\n";
+    out << "  FAILED: the magnetometer residuals are more than 3x the torque-free anchor's or 1% of the data's "
+           "spread; the model did not follow the data and this attitude and its sigmas are not to be used\n";
   if (!s.growth_fallback.empty())
     out << "  the growth with the torque model held in its local solves (the first try: " << s.growth_fallback << ")\n";
   for (const EstimatedParameter& p : s.parameters) {

@@ -212,9 +212,11 @@ struct JointSolution {
   /// model held in the local solves (estimator/joint_dynamic.h, step 3).
   std::string growth_fallback;
   /// The dynamic model: the torque-free anchor's magnetometer RMS per axis [V], which the dynamic
-  /// solution's is compared with; and true when that is above 3x on some axis after the fallback
-  /// too: the model did not follow the data, the attitude and its sigmas are not to be used
-  /// (`reprocess` writes them for diagnosis and exits 1).
+  /// solution's is compared with. fit_failed: the solution's is above 3x that on some axis (the
+  /// dynamic model, after its fallback too) or leaves more than 1% of the data's spread
+  /// unexplained (joint_detail::kFailedFitSignalFraction, either model): the model did not follow
+  /// the data, the attitude and its sigmas are not to be used (`reprocess` writes them for
+  /// diagnosis and exits 1).
   Eigen::Vector3d anchor_noise_v = Eigen::Vector3d::Zero();
   bool fit_failed = false;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]

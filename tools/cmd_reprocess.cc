@@ -75,8 +75,8 @@ int Run(const ReprocessOptions& o) {
   std::cout << "reprocessed " << bundle.config.name << " (" << origin << ") into " << o.out << "\n"
             << JointSolutionText(sol);
   if (sol.fit_failed)
-    throw ComputationError("the dynamic model did not follow the data (magnetometer residuals above 3x the "
-                           "torque-free anchor's; summary.json convergence.fit_failed): the solution in " +
+    throw ComputationError("the model did not follow the data (magnetometer residuals above 3x the torque-free "
+                           "anchor's or 1% of the data's spread; summary.json convergence.fit_failed): the solution in " +
                            o.out + " is written for diagnosis, not for use");
   return 0;
 }
