@@ -415,6 +415,25 @@ TEST(JointEstimator, AMotionNeitherGrowthFollowsIsAComputationError) {
   EXPECT_THROW(SolveJoint(sim.bundle, JointOptions()), ComputationError);
 }
 
+TEST(JointEstimator, AWindowWhoseAnchorIsNotTorqueFreeIsAFailedFitNotAnAttitude) {
+  // 51-90 s: the longest segment, the anchor, is 62.8-90.2 s of ascent torque; the solution
+  // misfits by ~10% of the data's spread (6.7 deg off, with sigmas of 1.9 deg, before
+  // fit_failed). Flagged, or a ComputationError; never a plain solution.
+  SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
+  c.span = {45.0, 95.0};
+  const SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
+  JointOptions o;
+  o.t_begin_s = 51.0;
+  o.t_end_s = 90.0;
+  try {
+    const JointSolution sol = SolveJoint(sim.bundle, o);
+    EXPECT_TRUE(sol.fit_failed);
+    EXPECT_GT(EvaluateAttitude(sim.bundle, sol.attitude).window.axis_rms_deg, 0.1);  // why it is flagged
+  } catch (const ComputationError&) {
+    SUCCEED();
+  }
+}
+
 // configs/sim/a09_209_1_mismatch.yaml seed 1: a layered atmosphere (and 0.8% inertia asymmetry)
 // the torque model's form does not follow. Measured on the whole window: with the nodes' log
 // torque offsets 0.030 deg (err/sigma 1.08), the offsets about +2.4 on ascent and descent (with
