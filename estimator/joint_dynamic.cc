@@ -816,8 +816,10 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
       st.Solve(sc, 20);
     }
     // All active nodes together every 20 steps (measured on seeds 1-4: every 10 gave the same
-    // errors to 1e-4 deg in twice the time).
-    if (++steps % 20 == 0) st.Solve(active(stride), 20);
+    // errors to 1e-4 deg in twice the time); every 5 where the local solves hold the torque
+    // model, which only these solves fit then (a 6 deg cone: at 20, the local solves misfit from
+    // ~320 s on as the descent's torque grew, 0.2-0.3 V; at 5, 0.0015 deg, err/sigma 0.73).
+    if (++steps % (local_aero_free ? 20 : 5) == 0) st.Solve(active(stride), 20);
   }
   // ---- Everything free, first on the growth's subset of the samples, then on all of them; the
   // noise from the anchor's intervals; once more. ----

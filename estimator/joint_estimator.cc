@@ -359,6 +359,24 @@ int EffectiveLowpassHalfTaps(const JointOptions& o, double sample_rate_hz) {
   return o.lowpass_half_taps > 0 ? o.lowpass_half_taps : SamplesAtRate(100, sample_rate_hz, kMaxLowpassHalfTaps);
 }
 
+namespace {
+
+// fit_failed also where the lunar readouts misfit: their out-of-plane RMS above 1.5x the nominal
+// (readout_timing_sigma_s x the axial rate, the median over the pieces). The flights followed
+// give 0.45-0.5x (0.67-1.40 deg at spin periods of 0.25-0.12 s); the 51-90 s window, whose
+// magnetometer residuals the fallback brought to 0.3% of the data's spread with the attitude
+// 3.4 deg off (the magnetometer does not see a rotation about the field), 1.9x.
+void FlagReadoutMisfit(const JointOptions& o, JointSolution* sol) {
+  if (sol->readouts_used < 10 || sol->pieces.empty() || !std::isfinite(sol->readout_rms_deg)) return;
+  std::vector<double> rates;
+  for (const SegmentBlocks& p : sol->pieces) rates.push_back(std::abs(p.motion[1] + p.motion[2]));
+  std::nth_element(rates.begin(), rates.begin() + rates.size() / 2, rates.end());
+  const double nominal_deg = RadToDeg(o.readout_timing_sigma_s * rates[rates.size() / 2]);
+  if (sol->readout_rms_deg > 1.5 * nominal_deg) sol->fit_failed = true;
+}
+
+}  // namespace
+
 JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   const auto t_start = Clock::now();
   o.Check();
@@ -801,6 +819,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
     sol.seconds_solve = Seconds(t_solve, Clock::now());
     stage.Mark("lunar_noise");
     joint_detail::SolveDynamicWindow(data, config, *trajectory, o, best.pieces[anchor], best.cal, &sol);
+    FlagReadoutMisfit(o, &sol);
     sol.seconds_total = Seconds(t_start, Clock::now());
     return sol;
   }
@@ -990,6 +1009,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   joint_detail::LunarResidualStatistics(
       data, [&](double t) { return RotationNedFromBody(PieceConing(best.pieces[PieceAt(best.pieces, t)]), t); },
       best.cal, o.use_lunar_angles, &sol);
+  FlagReadoutMisfit(o, &sol);
   sol.seconds_total = Seconds(t_start, Clock::now());
   return sol;
 }
@@ -1130,7 +1150,8 @@ std::string JointSolutionText(const JointSolution& s) {
   out << buf;
   if (s.fit_failed)
     out << "  FAILED: the magnetometer residuals are more than 3x the torque-free anchor's or 1% of the data's "
-           "spread; the model did not follow the data and this attitude and its sigmas are not to be used\n";
+           "spread, or the lunar readouts' 1.5x their timing sigma; the model did not follow the data and this "
+           "attitude and its sigmas are not to be used\n";
   if (!s.growth_fallback.empty())
     out << "  the growth with the torque model held in its local solves (the first try: " << s.growth_fallback << ")\n";
   for (const EstimatedParameter& p : s.parameters) {

@@ -214,9 +214,10 @@ struct JointSolution {
   /// The dynamic model: the torque-free anchor's magnetometer RMS per axis [V], which the dynamic
   /// solution's is compared with. fit_failed: the solution's is above 3x that on some axis (the
   /// dynamic model, after its fallback too) or leaves more than 1% of the data's spread
-  /// unexplained (joint_detail::kFailedFitSignalFraction, either model): the model did not follow
-  /// the data, the attitude and its sigmas are not to be used (`reprocess` writes them for
-  /// diagnosis and exits 1).
+  /// unexplained (joint_detail::kFailedFitSignalFraction, either model), or the lunar readouts'
+  /// out-of-plane RMS is above 1.5x readout_timing_sigma_s x the axial rate: the model did not
+  /// follow the data, the attitude and its sigmas are not to be used (`reprocess` writes them
+  /// for diagnosis and exits 1).
   Eigen::Vector3d anchor_noise_v = Eigen::Vector3d::Zero();
   bool fit_failed = false;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]

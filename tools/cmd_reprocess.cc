@@ -76,7 +76,8 @@ int Run(const ReprocessOptions& o) {
             << JointSolutionText(sol);
   if (sol.fit_failed)
     throw ComputationError("the model did not follow the data (magnetometer residuals above 3x the torque-free "
-                           "anchor's or 1% of the data's spread; summary.json convergence.fit_failed): the solution in " +
+                           "anchor's or 1% of the data's spread, or lunar readouts above 1.5x their timing sigma; "
+                           "summary.json convergence.fit_failed): the solution in " +
                            o.out + " is written for diagnosis, not for use");
   return 0;
 }

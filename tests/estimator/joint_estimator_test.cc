@@ -408,17 +408,25 @@ TEST(JointEstimator, GrowthFallsBackWhereItsResidualsAreFarAboveTheAnchors) {
   ExpectFollowedAndHonest(sim, sol);
 }
 
-TEST(JointEstimator, AMotionNeitherGrowthFollowsIsAComputationError) {
-  // A 6 deg cone (seed 1): both growths end 0.18-0.34 V from the data. Not followed (left for
-  // later), and said so, instead of an attitude 17 deg off with sigmas of 1.8 deg.
+TEST(JointEstimator, TheFallbacksGrowthSolvesAllNodesOftenEnoughForTheDescent) {
+  // A 6 deg cone (seed 1): the first try ends 0.18-0.34 V from the data at the end of the growth;
+  // the fallback with its all-node solves every 20 steps too, its local solves (the torque model
+  // held) misfitting from ~320 s on as the descent's torque grew (it had given 17 deg with sigmas
+  // of 1.8 deg, exit 0, before the misfit checks). With them every 5 steps: 0.0015 deg, err/sigma
+  // 0.73.
   const SimulationResult sim = SmallConeFlight(6.0, 1);
-  EXPECT_THROW(SolveJoint(sim.bundle, JointOptions()), ComputationError);
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_FALSE(sol.growth_fallback.empty());
+  ExpectFollowedAndHonest(sim, sol);
 }
 
 TEST(JointEstimator, AWindowWhoseAnchorIsNotTorqueFreeIsAFailedFitNotAnAttitude) {
-  // 51-90 s: the longest segment, the anchor, is 62.8-90.2 s of ascent torque; the solution
-  // misfits by ~10% of the data's spread (6.7 deg off, with sigmas of 1.9 deg, before
-  // fit_failed). Flagged, or a ComputationError; never a plain solution.
+  // 51-90 s: the longest segment, the anchor, is 62.8-90.2 s of ascent torque. The first try
+  // misfits by ~60% of the data's spread; the fallback fits the magnetometer (0.3%) with the
+  // attitude 3.4 deg off, its lunar readouts 1.9x their timing sigma out of plane (6.7 deg off,
+  // with sigmas of 1.9 deg, exit 0, before fit_failed). Flagged, or a ComputationError; never a
+  // plain solution.
   SimulationConfig c = LoadSimulationConfig(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml");
   c.span = {45.0, 95.0};
   const SimulationResult sim = Simulate(c, LoadFlightConfig(c.FlightPath()), 1);
