@@ -1082,11 +1082,13 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
   // held, configs/sim/a09_209_1_damping.yaml gave 11.5 deg over 5 seeds instead of 0.011, the
   // mismatch flight err/sigma 1.59 instead of 1.10), but on a flight with a 12 deg cone the two
   // ends pulled it back and forth until the integration at the other end diverged and no solve
-  // was usable. So that is the fallback: the torque model held in the local solves (fitted every
-  // 20 steps and after), the flight with the 12 deg cone 0.0015 deg, err/sigma 0.75.
-  // A try failed when no solve was usable (ComputationError), or when its residuals are far
-  // above the torque-free anchor's (data.constants.sigma here): the motion was not followed
-  // (a flight with a 12 deg cone, seed 3: 0.26-0.38 V against 0.0015 V, 18.8 deg).
+  // was usable. So that is the fallback: the torque model held in the local solves and fitted
+  // where all active nodes are solved together, every 5 steps (the 12 deg cone 0.0015 deg,
+  // err/sigma 0.75; a 6 deg cone, which neither followed before, 0.0015 deg, 0.73).
+  // A try failed when no solve was usable (ComputationError, also for a growth 20x off), or when
+  // its residuals are 3x above the torque-free anchor's (data.constants.sigma here) or leave 1%
+  // of the data's spread: the motion was not followed (the 12 deg cone, seed 3: 0.26-0.38 V
+  // against the anchor's 0.0024-0.0029 V, 18.8 deg with sigmas of 1.7 deg).
   const Eigen::Vector3d anchor_noise_v = data.constants.sigma;
   sol->anchor_noise_v = anchor_noise_v;
   const double signal_v = SignalRmsV(data).norm();
@@ -1119,22 +1121,27 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
   std::vector<std::pair<std::string, double>> stages = sol->stage_seconds;
   for (size_t k = before.stage_seconds.size(); k < stages.size(); ++k) stages[k].first = "failed_" + stages[k].first;
   *sol = before;
-  sol->stage_seconds = std::move(stages);
+  sol->stage_seconds = stages;
   sol->growth_fallback = failure;
+  std::string fallback_failure;
   try {
     SolveDynamicWindowWith(data, config, trajectory, o, anchor, cal, false, sol);
-  } catch (const ComputationError&) {
-    if (!first_usable) throw;
-    *sol = first;  // the first try's misfit, reported as such (JointSolution::fit_failed)
+    sol->seconds_solve += first_s;  // the first try's time is the run's too
+  } catch (const ComputationError& e) {
+    if (!first_usable) throw ComputationError(failure + "; with the torque model held in the growth's local solves: " + e.what());
+    fallback_failure = e.what();
   }
-  // Of two misfits, the one with the smaller residuals.
-  if (first_usable && misfit(*sol) && first.magnetometer_rms_v.norm() < sol->magnetometer_rms_v.norm()) {
-    std::vector<std::pair<std::string, double>> all = sol->stage_seconds;
+  // The first try's misfit, when the fallback failed or misfits more.
+  if (first_usable &&
+      (!fallback_failure.empty() || (misfit(*sol) && first.magnetometer_rms_v.norm() < sol->magnetometer_rms_v.norm()))) {
+    std::vector<std::pair<std::string, double>> all_stages = sol->stage_seconds;  // both tries'
     *sol = first;
-    sol->stage_seconds = std::move(all);
-    sol->growth_fallback = failure + "; the fallback's were larger, the first try kept";
+    sol->stage_seconds = std::move(all_stages);
+    sol->seconds_solve += Seconds(t_first, Clock::now()) - first_s;  // and the fallback's time
+    sol->growth_fallback = failure + "; the fallback's " +
+                           (fallback_failure.empty() ? std::string("residuals were larger") : fallback_failure) +
+                           ": the first try kept";
   }
-  sol->seconds_solve += first_s;  // the first try's time is the run's too
   sol->fit_failed = misfit(*sol);
 }
 

@@ -15,9 +15,11 @@
 //      intervals and the torque model (bounded at 5 prior sigmas in every solve) are solved on
 //      every dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes
 //      together; a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is
-//      rolled back; the log torque offsets held at 0; should no solve be usable in the end (a
-//      ComputationError), all of it once more with the torque model held in the local solves
-//      (JointSolution::growth_fallback says why);
+//      rolled back; the log torque offsets held at 0. A try whose growth ends 20x above the
+//      torque-free anchor's magnetometer RMS (or diverged), that has no usable solve, or whose
+//      solution ends 3x above that RMS or leaves 1% of the data's spread, is run again with the
+//      torque model held in the local solves and all active nodes solved every 5 steps
+//      (JointSolution::growth_fallback says why; fit_failed if that misfits too);
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
 //      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise, the log
 //      torque offsets free (with a prior about 0 where the torque matters, held where it does not:

@@ -1153,7 +1153,7 @@ std::string JointSolutionText(const JointSolution& s) {
            "spread, or the lunar readouts' 1.5x their timing sigma; the model did not follow the data and this "
            "attitude and its sigmas are not to be used\n";
   if (!s.growth_fallback.empty())
-    out << "  the growth with the torque model held in its local solves (the first try: " << s.growth_fallback << ")\n";
+    out << "  growth fallback (the torque model held in the local solves), the first try: " << s.growth_fallback << "\n";
   for (const EstimatedParameter& p : s.parameters) {
     if (p.name.rfind("induced", 0) == 0 || p.name.rfind("bias.c1", 0) == 0 ||
         p.name.rfind("bias.c2", 0) == 0)

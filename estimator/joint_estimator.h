@@ -208,8 +208,9 @@ struct JointSolution {
   /// Passes of the dynamic model's noise estimation (0: fixed process noise or torque-free).
   int noise_passes = 0;
   /// The dynamic model: empty when its growth's local solves fitted the torque model; else why
-  /// that try ended without a usable solve, and the solution is the fallback's, with the torque
-  /// model held in the local solves (estimator/joint_dynamic.h, step 3).
+  /// that try failed (no usable solve, or a misfit), and the solution is the fallback's, with the
+  /// torque model held in the local solves (estimator/joint_dynamic.h, step 3), unless the text
+  /// ends "the first try kept" (the fallback failed or misfit more).
   std::string growth_fallback;
   /// The dynamic model: the torque-free anchor's magnetometer RMS per axis [V], which the dynamic
   /// solution's is compared with. fit_failed: the solution's is above 3x that on some axis (the
