@@ -9,8 +9,8 @@ angular momentum, the magnetometer's sample rate. For each, bench/accuracy.py ru
 axis RMS pooled over all epochs of all seeds, the largest per-seed p95, err/sigma (pooled RMS
 error over pooled RMS sigma; target 0.8-1.25), the chi2 fraction (target 0.90-0.98), how many
 seeds the dynamic stage's growth fallback solved (summary.json convergence.growth_fallback), and
-the mean reprocess wall time. A seed that fails is counted and its error shown: a 6 deg cone is
-listed as a known limit (both growths end far from the data; reprocess exits 1 saying so).
+the mean reprocess wall time. A seed that fails is counted and its error shown (reprocess exits 1
+on a fit that did not follow the data, saying so).
 
 It measures; it never tunes: reprocess gets no option.
 Usage: /usr/bin/python3 bench/geometry.py [--seeds 3] [--jobs 2] [--out DIR] [--only NAME ...]
@@ -37,7 +37,7 @@ VARIANTS = [
     ("cone_18", "half cone 18 deg", [("sim", "half_cone_deg", "18.0")]),
     ("cone_12", "half cone 12 deg", [("sim", "half_cone_deg", "12.0")]),
     ("cone_9", "half cone 9 deg", [("sim", "half_cone_deg", "9.0")]),
-    ("cone_6", "half cone 6 deg (known limit)", [("sim", "half_cone_deg", "6.0")]),
+    ("cone_6", "half cone 6 deg", [("sim", "half_cone_deg", "6.0")]),
     ("spin_0.12", "spin period 0.12 s", [("sim", "spin_period_s", "0.12")]),
     ("spin_0.25", "spin period 0.25 s", [("sim", "spin_period_s", "0.25")]),
     ("precession_6", "precession period 6 s", [("sim", "precession_period_s", "6.0")]),
