@@ -382,11 +382,12 @@ void ExpectFollowedAndHonest(const SimulationResult& sim, const JointSolution& s
 }
 
 TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
-  // A 12 deg cone instead of 26. The growth's local solves with the torque model free fitted it to each end's altitudes in
-  // turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until the integration at the other
-  // end diverged and no solve was usable ("Residual and Jacobian evaluation failed", and every
-  // row of the failed blocks in Ceres's log); that try now ends after the growth. With the torque
-  // model held in the local solves: 0.0015 deg, err/sigma 0.75, chi2 fraction 0.978 (seed 1).
+  // A 12 deg cone instead of 26. The growth's local solves with the torque model free fitted it
+  // to each end's altitudes in turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until
+  // the integration at the other end diverged and no solve was usable ("Residual and Jacobian
+  // evaluation failed", and every row of the failed blocks in Ceres's log); that try now ends
+  // after the growth. With the torque model held in the local solves: 0.0015 deg, err/sigma 0.75,
+  // chi2 fraction 0.978 (seed 1).
   const SimulationResult sim = SmallConeFlight(12.0, 1);
   const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
   ASSERT_TRUE(sol.dynamic);
@@ -507,7 +508,6 @@ TEST(JointEstimator, BadOptionsAreInputErrors) {
   o.decimation = 0;  // auto
   o.lowpass_half_taps = 0;
   EXPECT_NO_THROW(o.Check());
-  o = JointOptions();
   o = JointOptions();
   o.t_begin_s = 200;
   o.t_end_s = 100;
