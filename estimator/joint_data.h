@@ -105,6 +105,11 @@ Eigen::Vector3d SignalRmsV(const FitData& data);
 /// the flights the model follows leave 0.1-0.2%, the failures seen 4-35% (a 6 deg cone; a window
 /// of 51-90 s whose torque-free anchor is 27 s of torque).
 inline constexpr double kFailedFitSignalFraction = 0.01;
+/// True when residuals of rms_v [V per axis] leave more than that of a spread signal_rms_v
+/// (SignalRmsV) unexplained, or are not finite.
+inline bool LeavesDataUnexplained(const Eigen::Vector3d& rms_v, const Eigen::Vector3d& signal_rms_v) {
+  return !(rms_v.norm() <= kFailedFitSignalFraction * signal_rms_v.norm());
+}
 
 /// Fills sol's lunar residual statistics (readout out-of-plane RMS, direct-angle RMS, counts) for
 /// the attitude rotation_at(t) [R_NED_B at magnetometer time t] and the calibration's clock and

@@ -1091,10 +1091,10 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
   // against the anchor's 0.0024-0.0029 V, 18.8 deg with sigmas of 1.7 deg).
   const Eigen::Vector3d anchor_noise_v = data.constants.sigma;
   sol->anchor_noise_v = anchor_noise_v;
-  const double signal_v = SignalRmsV(data).norm();
+  const Eigen::Vector3d signal_v = SignalRmsV(data);
   const auto misfit = [&](const JointSolution& s) {
     return !(s.magnetometer_rms_v.array() <= kFailedFitFactor * anchor_noise_v.array()).all() ||
-           !(s.magnetometer_rms_v.norm() <= kFailedFitSignalFraction * signal_v);
+           LeavesDataUnexplained(s.magnetometer_rms_v, signal_v);
   };
   const JointSolution before = *sol;
   const auto t_first = Clock::now();
@@ -1109,7 +1109,7 @@ void SolveDynamicWindow(const FitData& data, const FlightConfig& config, const T
                     "magnetometer residuals %.3g %.3g %.3g V against the anchor's %.3g %.3g %.3g V and the data's "
                     "spread %.3g V",
                     sol->magnetometer_rms_v(0), sol->magnetometer_rms_v(1), sol->magnetometer_rms_v(2),
-                    anchor_noise_v(0), anchor_noise_v(1), anchor_noise_v(2), signal_v);
+                    anchor_noise_v(0), anchor_noise_v(1), anchor_noise_v(2), signal_v.norm());
       failure = buf;
     }
   } catch (const ComputationError& e) {

@@ -914,8 +914,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   sol.anchor_piece = static_cast<int>(anchor);
   sol.calibration = best.cal;
   sol.magnetometer_rms_v = MagResidualRms(data, assign, best);
-  sol.fit_failed = !(sol.magnetometer_rms_v.norm() <= joint_detail::kFailedFitSignalFraction *
-                                                          joint_detail::SignalRmsV(data).norm());
+  sol.fit_failed = joint_detail::LeavesDataUnexplained(sol.magnetometer_rms_v, joint_detail::SignalRmsV(data));
   for (size_t k = 0; k < best.pieces.size(); ++k)
     sol.piece_magnetometer_rms_v.push_back(MagResidualRms(data, assign, best, static_cast<int>(k)));
   sol.magnetometer_rejected = data.rejected;

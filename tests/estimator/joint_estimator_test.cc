@@ -381,6 +381,17 @@ void ExpectFollowedAndHonest(const SimulationResult& sim, const JointSolution& s
   EXPECT_LT(e.error_over_sigma, 1.5);
 }
 
+// The small-cone flight solved with the default options: the growth's fallback ran (its reason
+// holding `reason`), and the attitude is followed and honest.
+void ExpectFallbackFollows(double half_cone_deg, std::uint64_t seed, const std::string& reason) {
+  const SimulationResult sim = SmallConeFlight(half_cone_deg, seed);
+  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
+  ASSERT_TRUE(sol.dynamic);
+  EXPECT_FALSE(sol.growth_fallback.empty());
+  EXPECT_NE(sol.growth_fallback.find(reason), std::string::npos) << sol.growth_fallback;
+  ExpectFollowedAndHonest(sim, sol);
+}
+
 TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
   // A 12 deg cone instead of 26. The growth's local solves with the torque model free fitted it
   // to each end's altitudes in turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until
@@ -388,11 +399,7 @@ TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
   // evaluation failed", and every row of the failed blocks in Ceres's log); that try now ends
   // after the growth. With the torque model held in the local solves: 0.0015 deg, err/sigma 0.75,
   // chi2 fraction 0.978 (seed 1).
-  const SimulationResult sim = SmallConeFlight(12.0, 1);
-  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
-  ASSERT_TRUE(sol.dynamic);
-  EXPECT_NE(sol.growth_fallback.find("growth"), std::string::npos) << sol.growth_fallback;
-  ExpectFollowedAndHonest(sim, sol);
+  ExpectFallbackFollows(12.0, 1, "growth");
 }
 
 TEST(JointEstimator, GrowthFallsBackWhereItsResidualsAreFarAboveTheAnchors) {
@@ -400,13 +407,9 @@ TEST(JointEstimator, GrowthFallsBackWhereItsResidualsAreFarAboveTheAnchors) {
   // (the anchor's torque-free fit 0.0024-0.0029 V); it ran on through 10 noise passes to 18.8 deg
   // with sigmas of 1.7 deg, 34 s. Now the misfit after the growth ends that try: 0.0012 deg,
   // err/sigma 0.60.
-  const SimulationResult sim = SmallConeFlight(12.0, 3);
-  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
-  ASSERT_TRUE(sol.dynamic);
   // (On the bundle written to CSV, 0.28-0.38 V after the growth; in memory here the integration
   // diverged in it: either ends the try there.)
-  EXPECT_NE(sol.growth_fallback.find("growth"), std::string::npos) << sol.growth_fallback;
-  ExpectFollowedAndHonest(sim, sol);
+  ExpectFallbackFollows(12.0, 3, "growth");
 }
 
 TEST(JointEstimator, TheFallbacksGrowthSolvesAllNodesOftenEnoughForTheDescent) {
@@ -415,11 +418,7 @@ TEST(JointEstimator, TheFallbacksGrowthSolvesAllNodesOftenEnoughForTheDescent) {
   // held) misfitting from ~320 s on as the descent's torque grew (it had given 17 deg with sigmas
   // of 1.8 deg, exit 0, before the misfit checks). With them every 5 steps: 0.0015 deg, err/sigma
   // 0.73.
-  const SimulationResult sim = SmallConeFlight(6.0, 1);
-  const JointSolution sol = SolveJoint(sim.bundle, JointOptions());
-  ASSERT_TRUE(sol.dynamic);
-  EXPECT_FALSE(sol.growth_fallback.empty());
-  ExpectFollowedAndHonest(sim, sol);
+  ExpectFallbackFollows(6.0, 1, "");
 }
 
 TEST(JointEstimator, AWindowWhoseAnchorIsNotTorqueFreeIsAFailedFitNotAnAttitude) {
