@@ -291,6 +291,9 @@ class SpinTrack {
 
   /// Body -> NED rotation at t [s].
   Mat3 RotationAt(const T& t) const { return Rotation(StateAt(t), n_ * (t - grid_.t0_s)); }
+  /// The same with the inertia asymmetry's wobble c [kSpinWobbleSize] (WobbledRotation).
+  template <typename C>
+  Mat3 RotationAt(const T& t, const C* wobble) const;
 
   /// R_NED_B from a state and the roll psi [rad] of body +y from its reference y.
   static Mat3 Rotation(const SpinState<T>& s, const T& psi) {
@@ -337,6 +340,79 @@ class SpinTrack {
   std::vector<SpinState<T>> states_;
   std::vector<SpinState<T>> rates_;
 };
+
+/// The transverse inertia asymmetry's wobble, to first order (the estimator's body is otherwise
+/// axisymmetric). With principal transverse inertias I_t (1 +- a), the larger along u1 at phi0
+/// from body +y towards +z, the transverse body rate is H's part over each inertia,
+///   omega_perp = h_perp - a Refl_u1(h_perp)  (h_perp = h - e (e . h), Refl_u(v) = 2 (v . u) u - v),
+/// so that de/dt gains a e x Refl_u1(h_perp). Refl_u1(h_perp) turns at
+///   Phi' = 2 n - e . h  [rad/s]
+/// in the non-rolling frame (twice the roll, less h_perp's own turn there at e . h): integrated
+/// over a turn at a nearly constant h, the axis shifts by
+///   de = [c1 Refl + c2 (e x Refl)] / Phi',  Refl = Refl_yB(h_perp),  c = a (cos 2 phi0, sin 2 phi0)
+/// a bounded oscillation at Phi' (no secular term: the mean axis is the axisymmetric model's).
+/// The roll oscillates too: I_a domega_x/dt = 2 a I_t omega_1 omega_2 (Euler), whose double
+/// integral over the turn of h_perp against body +y, at Theta' = 2 n - 2 e . h, is
+///   dpsi = (I_t / I_a) [c1 (-2 h_y h_z) + c2 (h_y^2 - h_z^2)] / Theta'^2,
+/// h_y, h_z the body-axis components of h_perp and I_t / I_a = n / (e . h) (the model's h carries
+/// it). The body turns by the rotation vector (NED)
+///   dtheta = e x de + e dpsi = [c1 (e x Refl) - c2 Refl] / Phi' + e dpsi.
+/// Both are the mean motion's departures: the axisymmetric model's n and psi are the means.
+/// Neglected: de's turn with the frame (|de/dt| / Phi', ~0.5% on A09.209-1), terms of order a^2
+/// and the slow part of H's body ellipse (order a I_a / I_t). A09.209-1's 0.8%
+/// (configs/sim/a09_209_1_mismatch.yaml): |h_perp| 0.31 rad/s, Phi' 70 rad/s: the axis 3.6e-5
+/// rad (0.002 deg) at 11 Hz, the roll about half that; tests/models/spin_dynamics_test.cc checks
+/// both against the rigid body.
+inline constexpr int kSpinWobbleSize = 2;  ///< c1, c2 (file comment above SpinWobbleBasis)
+/// Below this |Phi'| [rad/s] the wobble is not a fast oscillation and the model leaves it out.
+inline constexpr double kSpinWobbleMinRate_rad_s = 1.0;
+
+/// The 3 x 2 matrix D with dtheta = D c (NED, per unit c) at state s and roll psi [rad] of body +y
+/// from s.y, spin rate n [rad/s]. The axis part is zero where |Phi'| < kSpinWobbleMinRate_rad_s,
+/// the roll part where |Theta'| is, or where e . h is not of n's sign (no axial inertia to turn).
+template <typename T>
+Eigen::Matrix<T, 3, kSpinWobbleSize> SpinWobbleBasis(const SpinState<T>& s, const T& psi, const T& n) {
+  using std::abs;
+  using std::cos;
+  using std::sin;
+  using Vec3 = Eigen::Matrix<T, 3, 1>;
+  Eigen::Matrix<T, 3, kSpinWobbleSize> D = Eigen::Matrix<T, 3, kSpinWobbleSize>::Zero();
+  const T eh = s.e.dot(s.h);
+  const T rate = 2.0 * n - eh;
+  if (!(abs(rate) >= kSpinWobbleMinRate_rad_s)) return D;
+  const Vec3 y_b = s.y * cos(psi) + s.e.cross(s.y) * sin(psi);
+  const Vec3 h_perp = s.h - s.e * eh;
+  const Vec3 refl = y_b * (2.0 * h_perp.dot(y_b)) - h_perp;
+  D.col(0) = s.e.cross(refl) / rate;
+  D.col(1) = -refl / rate;
+  const T roll_rate = 2.0 * (n - eh);
+  if (abs(roll_rate) >= kSpinWobbleMinRate_rad_s && eh * n > 0.0) {
+    const T hy = h_perp.dot(y_b), hz = h_perp.dot(s.e.cross(y_b));
+    const T k = (n / eh) / (roll_rate * roll_rate);
+    D.col(0) += s.e * (k * (-2.0 * hy * hz));
+    D.col(1) += s.e * (k * (hy * hy - hz * hz));
+  }
+  return D;
+}
+
+/// R_NED_B of the asymmetric body: the axisymmetric R (from s and psi) turned by dtheta = D c,
+/// as I + [dtheta]x + [dtheta]x^2 / 2 (orthonormal to |dtheta|^3, ~1e-13 here).
+template <typename T, typename C>
+Eigen::Matrix<T, 3, 3> WobbledRotation(const Eigen::Matrix<T, 3, 3>& R, const SpinState<T>& s, const T& psi,
+                                       const T& n, const C* c) {
+  const Eigen::Matrix<T, 3, 1> d = SpinWobbleBasis(s, psi, n) * Eigen::Matrix<T, kSpinWobbleSize, 1>(T(c[0]), T(c[1]));
+  Eigen::Matrix<T, 3, 3> K;
+  K << T(0.0), -d(2), d(1), d(2), T(0.0), -d(0), -d(1), d(0), T(0.0);
+  return R + K * R + (K * (K * R)) * 0.5;
+}
+
+template <typename T>
+template <typename C>
+typename SpinTrack<T>::Mat3 SpinTrack<T>::RotationAt(const T& t, const C* wobble) const {
+  const SpinState<T> s = StateAt(t);
+  const T psi = n_ * (t - grid_.t0_s);
+  return WobbledRotation(Rotation(s, psi), s, psi, n_, wobble);
+}
 
 /// A node (q [x, y, z, w], rate [h_NED, n, log torque offset 0]) at time t [s] on the torque-free
 /// closed form.

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "models/aero_torque.h"
@@ -137,6 +138,106 @@ TEST(SpinDynamicsTorqueFree, NodeFromTrackMatchesNodeFromConing) {
                                       aero);
     EXPECT_LT(WorstTorqueFreeError(restarted, params, t, t + 5.0), 1e-6) << "t = " << t;
   }
+}
+
+// ---- 1b. The transverse inertia asymmetry's wobble (WobbledRotation) against the rigid body. ----
+
+// Torque-free rigid body with I = diag(I_a, I_t (1 + a), I_t (1 - a)) (body +y the larger: c =
+// (a, 0)), its transverse rate 0.3 rad/s at 45 deg between body +y and +z (where the axial rate's
+// oscillation passes its mean, so that omega_x(t0) is the mean n), over 5 s at 1 ms; the
+// axisymmetric track starts from the truth turned back by the wobble there. The mean motions
+// part at order a^2 (the precession rate: 3e-5 rad/s at a = 0.01, 4x less at half of it, which a
+// fit absorbs in h), so the comparison is of the fast part: each error's departure from its mean
+// over one wobble period (2 pi / Phi'). Returns the RMS of that part, of the axis direction's
+// error and of the attitude's (rotation vector, roll included) [rad], for the track alone and
+// with the wobble.
+struct WobbleComparison {
+  double axis_plain = 0.0, axis_wobbled = 0.0, attitude_plain = 0.0, attitude_wobbled = 0.0;
+};
+WobbleComparison CompareWobble(double a, double I_a_kgm2) {
+  const double I_t = 75.0;
+  const Eigen::Matrix3d inertia_B = Eigen::Vector3d(I_a_kgm2, I_t * (1.0 + a), I_t * (1.0 - a)).asDiagonal();
+  RigidBodyOptions options;
+  options.method = RigidBodyMethod::kDormandPrince45;
+  options.rel_tol = options.abs_tol = 1e-13;
+  const RigidBodyPropagator propagator(inertia_B, options, nullptr);
+  RigidBodyState s0;
+  s0.t_s = 100.0;
+  s0.q_NED_B = Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, -0.5, 1.0).normalized()));
+  const double A = 0.3;  // |h_perp| [rad/s]: H_perp / I_t at 45 deg in the body
+  s0.omega_B_rad_s = Eigen::Vector3d(kSpinRate_rad_s, A / std::sqrt(2.0) / (1.0 + a), A / std::sqrt(2.0) / (1.0 - a));
+  const double dt = 1e-3;
+  std::vector<double> times;
+  for (int k = 0; k <= 5000; ++k) times.push_back(100.0 + k * dt);
+  const std::vector<RigidBodyState> truth = propagator.Propagate(s0, times);
+
+  const double c[kSpinWobbleSize] = {a, 0.0};
+  const Eigen::Matrix3d R0 = s0.q_NED_B.toRotationMatrix();
+  const Eigen::Vector3d h0 = R0 * inertia_B * s0.omega_B_rad_s / I_t;
+  const SpinState<double> st0{R0.col(0), R0.col(1), h0};
+  const Eigen::Vector3d d0 = SpinWobbleBasis(st0, 0.0, s0.omega_B_rad_s(0)) * Eigen::Vector2d(c[0], c[1]);
+  const Eigen::Matrix3d R_sym0 = Eigen::AngleAxisd(-d0.norm(), d0.normalized()).toRotationMatrix() * R0;
+  const Eigen::Quaterniond Q(R_sym0);
+  const double q[kSpinNodeQSize] = {Q.x(), Q.y(), Q.z(), Q.w()};
+  const double rate[kSpinNodeRateSize] = {h0(0), h0(1), h0(2), s0.omega_B_rad_s(0), 0.0};
+  const SpinGrid grid = SpinGrid::Make(100.0, 105.0, 0.025, NoFlow);
+  const double aero[kSpinAeroSize] = {0.0, 0.0, 0.0, 0.0};
+  const SpinTrack<double> track(grid, q, rate, aero);
+  // Errors (NED): the axis's difference, and the rotation vector of R_model^T R_true in NED.
+  std::vector<Eigen::Vector3d> axis_plain, axis_wob, att_plain, att_wob;
+  const auto rotvec = [](const Eigen::Matrix3d& R_model, const Eigen::Matrix3d& R_true) {
+    const Eigen::AngleAxisd aa(R_true * R_model.transpose());
+    return Eigen::Vector3d(aa.axis() * aa.angle());
+  };
+  for (size_t i = 0; i < times.size(); ++i) {
+    const Eigen::Matrix3d R_true = truth[i].q_NED_B.toRotationMatrix();
+    const Eigen::Matrix3d R_plain = track.RotationAt(times[i]);
+    const Eigen::Matrix3d R_wob = track.RotationAt(times[i], c);
+    axis_plain.push_back(R_true.col(0) - R_plain.col(0));
+    axis_wob.push_back(R_true.col(0) - R_wob.col(0));
+    att_plain.push_back(rotvec(R_plain, R_true));
+    att_wob.push_back(rotvec(R_wob, R_true));
+  }
+  const double wobble_rate = 2.0 * s0.omega_B_rad_s(0) - st0.e.dot(h0);
+  const int half = static_cast<int>(std::lround(kPi / wobble_rate / dt));
+  const auto fast_rms = [&](const std::vector<Eigen::Vector3d>& v) {
+    double sum = 0.0;
+    int count = 0;
+    for (int k = half; k + half < static_cast<int>(v.size()); ++k) {
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (int j = -half; j <= half; ++j) mean += v[static_cast<size_t>(k + j)];
+      sum += (v[static_cast<size_t>(k)] - mean / (2 * half + 1)).squaredNorm();
+      ++count;
+    }
+    return std::sqrt(sum / count);
+  };
+  WobbleComparison out{fast_rms(axis_plain), fast_rms(axis_wob), fast_rms(att_plain), fast_rms(att_wob)};
+  std::printf("wobble a %.3f, I_t/I_a %.0f: fast part of the axis error %.3g -> %.3g rad, attitude %.3g -> %.3g rad\n",
+              a, I_t / I_a_kgm2, out.axis_plain, out.axis_wobbled, out.attitude_plain, out.attitude_wobbled);
+  return out;
+}
+
+TEST(SpinDynamicsWobble, FollowsTheAsymmetricRigidBody) {
+  // I_t / I_a 50 and 10, and the fraction of the fast error left: measured 0.010 and 0.053, the
+  // neglected terms of order I_a / I_t.
+  for (const auto& [I_a, left] : {std::pair{1.5, 0.02}, std::pair{7.5, 0.1}}) {
+    const WobbleComparison w = CompareWobble(0.01, I_a);
+    // The axisymmetric track misses the wobble, a |h_perp| / Phi' = 4.2e-5 rad in the axis.
+    EXPECT_GT(w.axis_plain, 3.5e-5);
+    EXPECT_LT(w.axis_wobbled, left * w.axis_plain);
+    EXPECT_LT(w.attitude_wobbled, left * w.attitude_plain);
+  }
+  // No asymmetry: the wobble is zero and the track is the rigid body's.
+  const WobbleComparison none = CompareWobble(0.0, 1.5);
+  EXPECT_LT(none.axis_plain, 1e-8);
+  EXPECT_EQ(none.axis_plain, none.axis_wobbled);
+}
+
+// The wobble's basis vanishes where the spin is slow.
+TEST(SpinDynamicsWobble, VanishesWithoutSpin) {
+  const SpinState<double> s{Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d(0.1, 0.3, 0.0)};
+  EXPECT_TRUE(SpinWobbleBasis(s, 0.3, 0.2).isZero());
+  EXPECT_FALSE(SpinWobbleBasis(s, 0.3, 30.0).isZero());
 }
 
 // ---- 2. Against the full rigid-body propagator with the aero torque. ----
