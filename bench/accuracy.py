@@ -223,7 +223,8 @@ def truth_calibration(truth, t_ref_est, lunar_mu_rad):
     c0 (estimator) = permanent + c0 + c1 d + c2 d^2, c1 (estimator) = c1 + 2 c2 d, c2 = c2, with
     d = t_ref_est - t_ref_true; induced b1..b9 = induced_b1_b9_rows row-major; clock_s = the
     lunar clock offset fault (a readout stamped t was at t - clock); lunar_mu_rad = the mounting
-    of the bundle's flight.yaml (the simulator mounts the sensor there exactly)."""
+    of the bundle's flight.yaml (the simulator mounts the sensor there exactly); the inertia
+    asymmetry from the true inertia tensor."""
     mag = truth["magnetometer"]
     perm = mag["permanent_mG"]
     c0 = mag.get("bias_c0_mG", [0, 0, 0])
@@ -246,6 +247,14 @@ def truth_calibration(truth, t_ref_est, lunar_mu_rad):
         out["lunar_mu_rad"] = math.radians(float(mu_true_deg))
     elif lunar_mu_rad is not None:
         out["lunar_mu_rad"] = lunar_mu_rad
+    # The transverse inertia asymmetry c = ((I_yy - I_zz) / 2, I_yz) / I_t, I_t = (I_yy + I_zz) / 2
+    # (models/spin_dynamics.h, SpinWobbleBasis; 0 for an axisymmetric body).
+    inertia = truth.get("attitude", {}).get("inertia_B_kgm2")
+    if inertia is not None:
+        I = np.array(inertia, dtype=float)
+        I_t = 0.5 * (I[1, 1] + I[2, 2])
+        out["inertia.asymmetry_c1"] = 0.5 * (I[1, 1] - I[2, 2]) / I_t
+        out["inertia.asymmetry_c2"] = I[1, 2] / I_t
     return out, {"t_ref_true_s": tr, "d_s": d}
 
 

@@ -290,7 +290,8 @@ class Stage {
                 : nullptr;
         const ceres::ResidualBlockId id =
             p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), loss,
-                                nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data());
+                                nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(),
+                                wobble_.data());
         if (mags) mags->emplace_back(i, id);
         present[i] = 1;
       }
@@ -342,8 +343,13 @@ class Stage {
     }
     if (sc.cal_free) {
       AddCalibrationPriors(o_, config_, &cal_, p);
+      if (p->HasParameterBlock(wobble_.data()))
+        p->AddResidualBlock(GaussianPrior<kSpinWobbleSize>::CreateDiagonal(
+                                Eigen::Vector2d::Zero(), Eigen::Vector2d::Constant(o_.inertia_asymmetry_prior_sigma)),
+                            nullptr, wobble_.data());
     } else {
-      for (double* b : {cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data()})
+      for (double* b :
+           {cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data(), wobble_.data()})
         if (p->HasParameterBlock(b)) p->SetParameterBlockConstant(b);
     }
   }
@@ -362,6 +368,7 @@ class Stage {
     const std::vector<Node> nodes = nodes_;
     const std::array<double, kSpinAeroSize> aero = aero_;
     const CalibrationBlocks cal = cal_;
+    const std::array<double, kSpinWobbleSize> wobble = wobble_;
     ceres::Problem p;
     Build(sc, &p);
     // The global solves start near their optimum, the growth's local ones are refined later
@@ -376,6 +383,7 @@ class Stage {
       nodes_ = nodes;
       aero_ = aero;
       cal_ = cal;
+      wobble_ = wobble;
     }
     return r;
   }
@@ -405,7 +413,8 @@ class Stage {
   double DScale(size_t i) const { return i < d_scale_.size() ? d_scale_[i] : 1.0; }
 
   // The free blocks of a built problem in covariance column order: every present node (q, rate),
-  // the torque model, the calibration. node_col: each node's first column (-1: absent).
+  // the torque model, the calibration, the inertia asymmetry. node_col: each node's first column
+  // (-1: absent).
   std::vector<double*> FreeBlocks(const ceres::Problem& p, std::vector<int>* node_col) {
     std::vector<double*> blocks;
     node_col->assign(nodes_.size(), -1);
@@ -418,7 +427,8 @@ class Stage {
       blocks.push_back(nodes_[i].rate.data());
       col += kNodeTangentSize;
     }
-    for (double* b : {aero_.data(), cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data()})
+    for (double* b : {aero_.data(), cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data(),
+                      wobble_.data()})
       if (p.HasParameterBlock(b) && !p.IsParameterBlockConstant(b)) blocks.push_back(b);
     return blocks;
   }
@@ -576,7 +586,7 @@ class Stage {
       const DynamicMagnetometerResidual f(v.grid, samples, c, cal_.motor);
       std::vector<double> e(static_cast<size_t>(f.NumResiduals()));
       const Node& nd = nodes_[i];
-      f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), e.data());
+      f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), wobble_.data(), e.data());
       for (size_t k = 0; k < samples.size(); ++k)
         for (int j = 0; j < 3; ++j) sum(j) += e[3 * k + j] * e[3 * k + j];
       count += samples.size();
@@ -605,7 +615,7 @@ class Stage {
       const DynamicMagnetometerResidual f(iv_[i].grid, samples, c, cal_.motor);
       std::vector<double> e(static_cast<size_t>(f.NumResiduals()));
       const Node& nd = nodes_[i];
-      f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), e.data());
+      f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), wobble_.data(), e.data());
       for (size_t j = 0; j < samples.size(); ++j) out[first + j] = Eigen::Vector3d(e[3 * j], e[3 * j + 1], e[3 * j + 2]);
     }
     return out;
@@ -720,6 +730,9 @@ class Stage {
   std::vector<std::array<std::shared_ptr<SpinTrackCache>, 2>> track_caches_;
   std::array<double, kSpinAeroSize> aero_{0.0, std::log(10000.0 / kScaleHeightPrior_m), 0.0, 0.0};
   CalibrationBlocks cal_;
+  // The transverse inertia asymmetry c (models/spin_dynamics.h, SpinWobbleBasis): 0 through the
+  // growth, free in the whole-window solves.
+  std::array<double, kSpinWobbleSize> wobble_{};
   std::vector<double> h_scale_;  // per join, the factor on the h process noise (EstimateProcessNoise)
   std::vector<double> d_scale_;  // per join, the factor on the log torque random walk (the same)
   bool log_torque_free_ = true;  // false: the offsets held at 0 by their priors
@@ -905,6 +918,11 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   static_assert(kSpinAeroSize == 4);
   const int cal_col = col + kSpinAeroSize;
   for (const std::string& nm : CalibrationNames()) names.push_back(nm);
+  // The inertia asymmetry last (FreeBlocks), where the magnetometer holds it.
+  const int wobble_col = final_problem.HasParameterBlock(st.wobble_.data()) ? static_cast<int>(names.size()) : -1;
+  if (wobble_col >= 0)
+    for (const char* nm : {"inertia.asymmetry_c1", "inertia.asymmetry_c2"}) names.push_back(nm);
+  static_assert(kSpinWobbleSize == 2);
   EvaluatedRows evaluated;
   const Eigen::MatrixXd cov = TangentCovariance(&final_problem, blocks, {}, names, &sol->observability,
                                                 o.covariance_cluster_s > 0.0 ? &evaluated : nullptr);
@@ -921,12 +939,18 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   for (int i = 0; i < kSpinAeroSize; ++i)
     sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
   AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
+  for (int i = 0; i < kSpinWobbleSize && wobble_col >= 0; ++i)
+    sol->parameters.push_back(
+        {names[static_cast<size_t>(wobble_col + i)], st.wobble_[static_cast<size_t>(i)],
+         std::sqrt(std::max(cov(wobble_col + i, wobble_col + i), 0.0))});
+  sol->inertia_asymmetry = st.wobble_;
   // The covariance columns interval i's attitude depends on: its node's tangent, then the torque
-  // model's.
+  // model's, then the inertia asymmetry's (where estimated).
   const auto attitude_columns = [&](size_t i) {
     std::vector<int> idx;
     for (int c = 0; c < kNodeTangentSize; ++c) idx.push_back(node_col[i] + c);
     for (int c = 0; c < kSpinAeroSize; ++c) idx.push_back(aero_col + c);
+    for (int c = 0; c < kSpinWobbleSize && wobble_col >= 0; ++c) idx.push_back(wobble_col + c);
     return idx;
   };
   // The attitude blocks' cluster-robust covariance: the magnetometer rows in clusters of
@@ -1005,9 +1029,10 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   sol->magnetometer_used = data.mag.size() - data.rejected;
 
   // ---- Attitude with the axis covariance through the integration from its node (node tangent
-  // kNodeTangentSize + torque model kSpinAeroSize, finite differences), scaled by its interval's
-  // inflation. ----
-  constexpr int kCols = kNodeTangentSize + kSpinAeroSize;
+  // kNodeTangentSize + torque model kSpinAeroSize + the inertia asymmetry kSpinWobbleSize where
+  // estimated, finite differences), scaled by its interval's inflation. ----
+  const int kCols = kNodeTangentSize + kSpinAeroSize + (wobble_col >= 0 ? kSpinWobbleSize : 0);
+  const int kMotionCols = kNodeTangentSize + kSpinAeroSize;
   const double step = 1.0 / o.output_rate_hz;
   const int n_out = static_cast<int>(std::floor((sol->t_end_s - sol->t_begin_s) / step + 1e-9)) + 1;
   sol->attitude.rows.clear();
@@ -1016,7 +1041,7 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   std::vector<SpinTrack<double>> tracks;
   std::vector<Node> perturbed_nodes;
   std::vector<std::array<double, kSpinAeroSize>> perturbed_aero;
-  Eigen::Matrix<double, kCols, kCols> P, P_model;
+  Eigen::MatrixXd P(kCols, kCols), P_model(kCols, kCols);
   bool first_of_interval = false;
   const double hstep = 1e-6;
   for (int k = 0; k < n_out; ++k) {
@@ -1025,9 +1050,9 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
     if (i != current) {
       current = i;
       tracks.clear();
-      perturbed_nodes.assign(kCols + 1, st.nodes_[i]);
-      perturbed_aero.assign(kCols + 1, st.aero_);
-      for (int c = 0; c < kCols; ++c) {
+      perturbed_nodes.assign(kMotionCols + 1, st.nodes_[i]);
+      perturbed_aero.assign(kMotionCols + 1, st.aero_);
+      for (int c = 0; c < kMotionCols; ++c) {
         Node& nd = perturbed_nodes[static_cast<size_t>(c + 1)];
         if (c < 3) {
           double delta[3] = {c == 0 ? hstep : 0.0, c == 1 ? hstep : 0.0, c == 2 ? hstep : 0.0};
@@ -1038,8 +1063,8 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
           perturbed_aero[static_cast<size_t>(c + 1)][static_cast<size_t>(c - kNodeTangentSize)] += hstep;
         }
       }
-      tracks.reserve(kCols + 1);
-      for (int c = 0; c <= kCols; ++c) {
+      tracks.reserve(kMotionCols + 1);
+      for (int c = 0; c <= kMotionCols; ++c) {
         const Node& nd = perturbed_nodes[static_cast<size_t>(c)];
         tracks.emplace_back(*st.iv_[i].grid, nd.q.data(), nd.rate.data(), perturbed_aero[static_cast<size_t>(c)].data());
       }
@@ -1051,11 +1076,17 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
       else P = robust[i];
       first_of_interval = true;
     }
-    const Eigen::Matrix3d R = tracks[0].RotationAt(t);
+    const double* c_w = st.wobble_.data();
+    const Eigen::Matrix3d R = tracks[0].RotationAt(t, c_w);
     const ElAz ref = ElAzFromN(AxisN(R));
-    Eigen::Matrix<double, 2, kCols> J;
-    for (int c = 0; c < kCols; ++c)
-      J.col(c) = AxisTangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t)), ref) / hstep;
+    Eigen::MatrixXd J(2, kCols);
+    for (int c = 0; c < kMotionCols; ++c)
+      J.col(c) = AxisTangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t, c_w)), ref) / hstep;
+    for (int c = kMotionCols; c < kCols; ++c) {
+      std::array<double, kSpinWobbleSize> w = st.wobble_;
+      w[static_cast<size_t>(c - kMotionCols)] += hstep;
+      J.col(c) = AxisTangentError(AxisN(tracks[0].RotationAt(t, w.data())), ref) / hstep;
+    }
     const Eigen::Matrix2d P_axis = J * P * J.transpose();
     if (first_of_interval && !robust.empty()) {
       const double model = (J * P_model * J.transpose()).trace();

@@ -335,6 +335,8 @@ void JointOptions::Check() const {
   if (dynamic_grow_window < 1 || dynamic_grow_stride < 1) fail("dynamic_grow_window and _stride must be >= 1");
   if (!(aero_scale_prior_sigma > 0.0) || !(aero_curvature_prior_sigma > 0.0) || !(aero_damping_prior_sigma_s > 0.0))
     fail("the aero prior sigmas must be > 0");
+  if (!(inertia_asymmetry_prior_sigma > 0.0 && inertia_asymmetry_prior_sigma <= 0.5))
+    fail("inertia_asymmetry_prior_sigma must be in (0, 0.5]");
   if (!(dynamic_log_torque_sigma_per_sqrt_s > 0.0 && std::isfinite(dynamic_log_torque_sigma_per_sqrt_s)) ||
       !(dynamic_log_torque_prior_sigma > 0.0 && std::isfinite(dynamic_log_torque_prior_sigma)))
     fail("dynamic_log_torque_sigma_per_sqrt_s and dynamic_log_torque_prior_sigma must be finite and > 0");

@@ -133,6 +133,11 @@ struct JointOptions {
   /// per transverse rate over the restoring moment per radian at 1 km/s; a slender rocket's
   /// C_mq / C_m_alpha of 10-100 with a 0.36 m reference length gives 0.002-0.02 s).
   double aero_damping_prior_sigma_s = 0.03;
+  /// Prior sigma of each component of the transverse inertia asymmetry c = a (cos 2 phi0, sin 2
+  /// phi0) about 0 [-] (models/spin_dynamics.h, SpinWobbleBasis: principal transverse inertias
+  /// I_t (1 +- a), the larger at phi0 from body +y): the dynamic model's wobble at twice the spin,
+  /// free in the whole-window solves. 0.02: a slender body's few per cent (ASSUMED).
+  double inertia_asymmetry_prior_sigma = 0.02;
   /// Each node's log torque offset: the torque over its interval is the model's times exp(d)
   /// (models/spin_dynamics.h), for an atmosphere or aerodynamics the model's form does not follow.
   /// Held at 0 through the growth, then free (false: held at 0 throughout), with a random walk
@@ -230,6 +235,9 @@ struct JointSolution {
   bool dynamic = false;
   std::vector<double> node_times_s;
   std::array<double, kSpinAeroSize> aero{};
+  /// The dynamic model's transverse inertia asymmetry c (JointOptions::inertia_asymmetry_prior_sigma);
+  /// 0 in the torque-free model, which leaves it out.
+  std::array<double, kSpinWobbleSize> inertia_asymmetry{};
   double t_begin_s = 0.0, t_end_s = 0.0;
   /// The magnetometer's telemetry rate (from the median step) [Hz], and the decimation and
   /// low-pass half length used at it (JointOptions' values, or what auto gave).

@@ -9,6 +9,9 @@
 //   aero[4]       a0, a1, a2 of kappa, a3 of the pitch damping (models/spin_dynamics.h)
 //   bias[9], induced[9], clock[1], lunar_mu[1]  as problems/joint_parameters.h; the motor
 //                 line's motor[7] is a constant of the magnetometer residual (not estimated here)
+//   wobble[2]     the transverse inertia asymmetry c (models/spin_dynamics.h, SpinWobbleBasis): the
+//                 magnetometer's attitude is the track's turned by it. The lunar rows leave it out:
+//                 its 1e-4 rad at 2x the spin is ~1e-3 of their sigma (1 ms x 35 rad/s).
 // Interval i = [t_i, t_{i+1}) is integrated from node i on its own SpinGrid (shared, constant).
 //
 // Residuals, one functor per interval for each kind (every sample of the interval shares one
@@ -17,7 +20,7 @@
 // interval, so the interval is integrated once per evaluation point, not once per functor:
 //   DynamicMagnetometerResidual  3 rows per sample: w_i e_ij / sigma_j, e from
 //                                MagnetometerChain (problems/magnetometer_residual.h) with the body
-//                                field R(t_i)^T f_NED_i
+//                                field R(t_i)^T f_NED_i, R with the wobble
 //   DynamicLunarResidual         1 row per item: a readout's plane residual g / sigma_g, or a lunar
 //                                angle's wrapped error / sigma (problems/lunar_residuals.h's
 //                                geometry, at t_stamp - clock)
@@ -254,14 +257,14 @@ class DynamicMagnetometerResidual {
 
   template <typename T>
   bool operator()(const T* node_q, const T* node_rate, const T* aero, const T* bias, const T* induced,
-                  T* residual) const {
+                  const T* wobble, T* residual) const {
     const SpinTrack<T> track(*grid_, node_q, node_rate, aero);
-    return Residuals(track, bias, induced, residual);
+    return Residuals(track, bias, induced, wobble, residual);
   }
 
   /// The residuals on a given track of this interval.
   template <typename T>
-  bool Residuals(const SpinTrack<T>& track, const T* bias, const T* induced, T* residual) const {
+  bool Residuals(const SpinTrack<T>& track, const T* bias, const T* induced, const T* wobble, T* residual) const {
     using Vec3 = Eigen::Matrix<T, 3, 1>;
     std::array<T, kMotorSize> motor;
     for (int k = 0; k < kMotorSize; ++k) motor[static_cast<size_t>(k)] = T(motor_[static_cast<size_t>(k)]);
@@ -273,7 +276,7 @@ class DynamicMagnetometerResidual {
         r[0] = r[1] = r[2] = T(0.0);
         continue;
       }
-      const Vec3 field_B_mG = track.RotationAt(T(s.t_s)).transpose() * s.field_NED_mG.template cast<T>();
+      const Vec3 field_B_mG = track.RotationAt(T(s.t_s), wobble).transpose() * s.field_NED_mG.template cast<T>();
       chain.template Error<MagnetometerOutput::kVolts>(s, field_B_mG, r);
       for (int j = 0; j < 3; ++j) r[j] *= s.weight / constants_.sigma(j);
     }
@@ -288,7 +291,8 @@ class DynamicMagnetometerResidual {
     auto* f = new DynamicMagnetometerResidual(std::move(grid), std::move(samples), constants, motor);
     const int n = f->NumResiduals();
     return new ceres::AutoDiffCostFunction<DynamicMagnetometerResidual, ceres::DYNAMIC, kSpinNodeQSize,
-                                           kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize>(f, n);
+                                           kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize,
+                                           kSpinWobbleSize>(f, n);
   }
 
   const std::vector<MagnetometerResidualSample>& samples() const { return samples_; }
@@ -307,8 +311,9 @@ class DynamicMagnetometerResidual {
 /// Jacobian of each sample is formed in doubles (the residuals are exactly the functor's; the
 /// Jacobian within ~1e-6 of autodiff through 29-dimensional Jets, which was ~3x slower than
 /// Jets of the motion only at each sample, themselves slower than the tangents; the test
-/// compares them). Needs dither_amplitude_mG = 0 (tabulate the averaged curve with
-/// VendorCurve::Dithered instead).
+/// compares them). The wobble's columns are exact (it is linear in c); its own dependence on the
+/// motion (~1e-4 of the attitude's) is left out of the motion's columns. Needs
+/// dither_amplitude_mG = 0 (tabulate the averaged curve with VendorCurve::Dithered instead).
 class DynamicMagnetometerCost final : public ceres::CostFunction {
  public:
   /// As DynamicMagnetometerResidual; throws InputError when a dither amplitude is set.
@@ -324,7 +329,8 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     if (constants.dither_amplitude_mG.maxCoeff() > 0.0)
       throw InputError("dynamic magnetometer cost: tabulate the dithered curve (VendorCurve::Dithered)");
     set_num_residuals(model_.NumResiduals());
-    *mutable_parameter_block_sizes() = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize};
+    *mutable_parameter_block_sizes() = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize,
+                                        kSpinWobbleSize};
   }
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
@@ -332,7 +338,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     // the step), not residuals full of NaN (which Ceres logs in full, every row, before the same).
     const std::shared_ptr<const SpinTrack<double>> double_track = cache_->Track(p[0], p[1], p[2]);
     if (!double_track->Finite()) return false;
-    if (jacobians == nullptr) return model_.Residuals(*double_track, p[3], p[4], residuals);
+    if (jacobians == nullptr) return model_.Residuals(*double_track, p[3], p[4], p[5], residuals);
     const SpinTrack<double>& track = *double_track;
     const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
     if (!tangents->Finite()) return false;
@@ -340,7 +346,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
     const Eigen::Matrix3d& G = chain.gain_axes();
     const int n = num_residuals();
-    for (int b = 0; b < 5; ++b) {
+    for (int b = 0; b < 6; ++b) {
       if (jacobians[b] == nullptr) continue;
       std::fill(jacobians[b], jacobians[b] + n * parameter_block_sizes()[static_cast<size_t>(b)], 0.0);
     }
@@ -352,12 +358,18 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
         r[0] = r[1] = r[2] = 0.0;
         continue;
       }
-      // b = R^T f; a perturbation R -> (I + [phi]x) R moves it by R^T [f]x phi.
+      // b = R^T f; a perturbation R -> (I + [phi]x) R moves it by R^T [f]x phi (the wobble's
+      // phi = D dc).
       const SpinState<double> st = track.StateAt(s.t_s);
-      const Eigen::Matrix3d R = SpinTrack<double>::Rotation(st, track.spin_rate() * (s.t_s - t0));
+      const double psi = track.spin_rate() * (s.t_s - t0);
+      const Eigen::Matrix<double, 3, kSpinWobbleSize> D = SpinWobbleBasis(st, psi, track.spin_rate());
+      const Eigen::Matrix3d R =
+          WobbledRotation(SpinTrack<double>::Rotation(st, psi), st, psi, track.spin_rate(), p[5]);
       const Eigen::Vector3d& f = s.field_NED_mG;
       const Eigen::Vector3d b = R.transpose() * f;
-      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = (R.transpose() * CrossMatrix(f)) * tangents->At(s.t_s, st.e);
+      const Eigen::Matrix3d Rf = R.transpose() * CrossMatrix(f);
+      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = Rf * tangents->At(s.t_s, st.e);
+      const Eigen::Matrix<double, 3, kSpinWobbleSize> db_c = Rf * D;
       const Eigen::Vector3d Ab = constants_.axes_B * b;
       const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
       const double tau = s.t_s - constants_.bias_t_ref_s;
@@ -380,6 +392,10 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
           jacobians[3][row * 9 + 6 + j] = ks * tau * tau;
         }
         if (jacobians[4]) for (int c = 0; c < 3; ++c) jacobians[4][row * 9 + 3 * j + c] = ks * Ab(c);
+        if (jacobians[5]) {
+          const Eigen::Matrix<double, 1, kSpinWobbleSize> dm_c = G.row(j) * db_c;
+          for (int c = 0; c < kSpinWobbleSize; ++c) jacobians[5][row * kSpinWobbleSize + c] = ks * dm_c(c);
+        }
       }
     }
     return true;

@@ -38,6 +38,7 @@ struct Fixture {
   std::array<double, kSpinNodeRateSize> rate{};
   std::array<double, kSpinAeroSize> aero{0.0, 0.3285, -0.02, 0.05};  // damping: kappa delta ~ 0.05 1/s
   CalibrationBlocks cal;
+  std::array<double, kSpinWobbleSize> wobble{0.008, -0.003};  // the inertia asymmetry (0.85%)
   MagnetometerChainConstants constants;
   std::vector<MagnetometerResidualSample> samples;
 
@@ -68,7 +69,7 @@ struct Fixture {
       MagnetometerResidualSample s;
       s.t_s = 60.0 + 0.0133 * i;
       s.field_NED_mG = NedFromNeu<double>(Eigen::Vector3d(200.0, -30.0 + 0.1 * i, -330.0));
-      const Eigen::Vector3d b = track.RotationAt(s.t_s).transpose() * s.field_NED_mG;
+      const Eigen::Vector3d b = track.RotationAt(s.t_s, wobble.data()).transpose() * s.field_NED_mG;
       const Eigen::Vector3d m = chain.gain_axes() * b + chain.OffsetMg(s.t_s);
       for (int j = 0; j < 3; ++j) s.measured(j) = (*constants.curves)[static_cast<size_t>(j)].VoltsFromField(m(j));
       s.weight = i % 17 == 0 ? 0.5 : 1.0;
@@ -86,10 +87,18 @@ TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
   const int n = analytic->num_residuals();
   // Zero at the truth.
   {
-    const double* p[5] = {su.q.data(), su.rate.data(), su.aero.data(), su.cal.bias.data(), su.cal.induced.data()};
+    const double* p[6] = {su.q.data(),         su.rate.data(),          su.aero.data(),
+                          su.cal.bias.data(), su.cal.induced.data(), su.wobble.data()};
     std::vector<double> r(static_cast<size_t>(n));
     ASSERT_TRUE(analytic->Evaluate(p, r.data(), nullptr));
     for (double v : r) EXPECT_NEAR(v, 0.0, 1e-8);
+    // Without the wobble the samples are off by its turn, ~3e-5 rad of a ~400 mG field.
+    const std::array<double, kSpinWobbleSize> none{};
+    p[5] = none.data();
+    ASSERT_TRUE(analytic->Evaluate(p, r.data(), nullptr));
+    double worst = 0.0;
+    for (double v : r) worst = std::max(worst, std::abs(v));
+    EXPECT_GT(worst, 1e-3);
   }
   // Away from the truth: equal residuals and Jacobians.
   std::mt19937 rng(3);
@@ -107,34 +116,42 @@ TEST(DynamicMagnetometer, ZeroAtTheTruthAndAnalyticEqualsAutodiff) {
   for (int k = 0; k < 9; ++k)  // c0 [mG], c1 [mG/s], c2 [mG/s^2] about t_ref 200 s (tau ~ -140 s)
     cal.bias[static_cast<size_t>(k)] += (k < 3 ? 0.5 : k < 6 ? 0.003 : 2e-5) * g(rng);
   for (double& v : cal.induced) v += 0.01 * g(rng);
-  const double* p[5] = {q.data(), rate.data(), aero.data(), cal.bias.data(), cal.induced.data()};
-  const int sizes[5] = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, 9, 9};
-  std::vector<std::vector<double>> ja(5), jd(5);
-  double* pa[5];
-  double* pd[5];
-  for (int b = 0; b < 5; ++b) {
-    ja[b].assign(static_cast<size_t>(n * sizes[b]), 0.0);
-    jd[b].assign(static_cast<size_t>(n * sizes[b]), 0.0);
-    pa[b] = ja[b].data();
-    pd[b] = jd[b].data();
-  }
-  std::vector<double> ra(static_cast<size_t>(n)), rd(static_cast<size_t>(n));
-  ASSERT_TRUE(analytic->Evaluate(p, ra.data(), pa));
-  ASSERT_TRUE(autodiff->Evaluate(p, rd.data(), pd));
-  double worst_r = 0.0;
-  for (int i = 0; i < n; ++i) worst_r = std::max(worst_r, std::abs(ra[i] - rd[i]));
-  EXPECT_LT(worst_r, 1e-9);  // the residuals are the functor's exactly
   // Per block, relative to its largest entry: the calibration's Jacobian is exact, the motion's
-  // interpolates the tangents between grid points (SpinTrackTangents).
-  for (int b = 0; b < 5; ++b) {
-    double worst = 0.0, scale = 0.0;
-    for (size_t k = 0; k < ja[b].size(); ++k) {
-      worst = std::max(worst, std::abs(ja[b][k] - jd[b][k]));
-      scale = std::max(scale, std::abs(jd[b][k]));
+  // interpolates the tangents between grid points (SpinTrackTangents). With a wobble the motion's
+  // columns also leave out the wobble's own dependence on the motion (measured 1.0e-4, 4.8e-5 and
+  // 6.4e-5 of their scale at c = (0.005, 0.002)), and the wobble's columns are the first-order
+  // turn of its rotation (7.6e-6).
+  for (const std::array<double, kSpinWobbleSize>& wobble :
+       {std::array<double, kSpinWobbleSize>{}, std::array<double, kSpinWobbleSize>{0.005, 0.002}}) {
+    const bool wobbled = wobble[0] != 0.0;
+    const double* p[6] = {q.data(), rate.data(), aero.data(), cal.bias.data(), cal.induced.data(), wobble.data()};
+    const int sizes[6] = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, 9, 9, kSpinWobbleSize};
+    std::vector<std::vector<double>> ja(6), jd(6);
+    double* pa[6];
+    double* pd[6];
+    for (int b = 0; b < 6; ++b) {
+      ja[b].assign(static_cast<size_t>(n * sizes[b]), 0.0);
+      jd[b].assign(static_cast<size_t>(n * sizes[b]), 0.0);
+      pa[b] = ja[b].data();
+      pd[b] = jd[b].data();
     }
-    std::printf("block %d: worst |analytic - autodiff| %.3g of %.3g\n", b, worst, scale);
-    EXPECT_GT(scale, 1.0) << "block " << b;  // the Jacobian is not trivially zero
-    EXPECT_LT(worst, (b < 3 ? 1e-5 : 1e-8) * scale) << "block " << b;
+    std::vector<double> ra(static_cast<size_t>(n)), rd(static_cast<size_t>(n));
+    ASSERT_TRUE(analytic->Evaluate(p, ra.data(), pa));
+    ASSERT_TRUE(autodiff->Evaluate(p, rd.data(), pd));
+    double worst_r = 0.0;
+    for (int i = 0; i < n; ++i) worst_r = std::max(worst_r, std::abs(ra[i] - rd[i]));
+    EXPECT_LT(worst_r, 1e-9);  // the residuals are the functor's exactly
+    for (int b = 0; b < 6; ++b) {
+      double worst = 0.0, scale = 0.0;
+      for (size_t k = 0; k < ja[b].size(); ++k) {
+        worst = std::max(worst, std::abs(ja[b][k] - jd[b][k]));
+        scale = std::max(scale, std::abs(jd[b][k]));
+      }
+      std::printf("wobble %d, block %d: worst |analytic - autodiff| %.3g of %.3g\n", wobbled, b, worst, scale);
+      EXPECT_GT(scale, b == 5 ? 1e-3 : 1.0) << "block " << b;  // the Jacobian is not trivially zero
+      const double tol = b < 3 ? (wobbled ? 3e-4 : 1e-5) : b == 5 ? 3e-5 : 1e-8;
+      EXPECT_LT(worst, tol * scale) << "block " << b << (wobbled ? " with" : " without") << " the wobble";
+    }
   }
 }
 
@@ -283,10 +300,13 @@ TEST(SpinTrackCache, SharedCostsEqualAutodiffWhereverTheyAreEvaluated) {
   ab[0] += 0.2;
   ab[3] -= 0.03;
   const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};
+  // The wobble at 0: the motion's columns exact to the tangents' interpolation (the first test
+  // checks them with a wobble).
+  const std::array<double, kSpinWobbleSize> no_wobble{};
   const double* A[5] = {su.q.data(), su.rate.data(), su.aero.data(), nullptr, nullptr};
   const double* B[5] = {qb.data(), rb.data(), ab.data(), nullptr, nullptr};
   for (const double* const* point : {A, B, A, B}) {
-    const double* pm[5] = {point[0], point[1], point[2], su.cal.bias.data(), su.cal.induced.data()};
+    const double* pm[6] = {point[0], point[1], point[2], su.cal.bias.data(), su.cal.induced.data(), no_wobble.data()};
     const double* pl[5] = {point[0], point[1], point[2], clock, mu};
     const double* pd[5] = {point[0], point[1], point[2], q1.data(), rate1.data()};
     // Each cost after another has filled the cache at this point, or at the other one.
@@ -318,9 +338,10 @@ TEST(SpinTrackCache, ADivergedTrackOrAReadoutBeyondItIsAFailedEvaluation) {
   const double clock[1] = {0.003}, far_clock[1] = {0.5}, mu[1] = {0.0};
   const int n_mag = cc.mag->num_residuals(), n_lunar = cc.lunar->num_residuals();
   std::vector<double> r(static_cast<size_t>(std::max(n_mag, n_lunar)));
-  std::vector<std::vector<double>> jac(5, std::vector<double>(static_cast<size_t>(std::max(n_mag, n_lunar)) * 9));
-  double* J[5] = {jac[0].data(), jac[1].data(), jac[2].data(), jac[3].data(), jac[4].data()};
-  const double* pm[5] = {su.q.data(), su.rate.data(), wild.data(), su.cal.bias.data(), su.cal.induced.data()};
+  std::vector<std::vector<double>> jac(6, std::vector<double>(static_cast<size_t>(std::max(n_mag, n_lunar)) * 9));
+  double* J[6] = {jac[0].data(), jac[1].data(), jac[2].data(), jac[3].data(), jac[4].data(), jac[5].data()};
+  const double* pm[6] = {su.q.data(),         su.rate.data(),          wild.data(),
+                         su.cal.bias.data(), su.cal.induced.data(), su.wobble.data()};
   const double* pl[5] = {su.q.data(), su.rate.data(), wild.data(), clock, mu};
   const double* pd[5] = {su.q.data(), su.rate.data(), wild.data(), cc.q1.data(), cc.rate1.data()};
   for (double** jacobians : {static_cast<double**>(nullptr), J}) {
@@ -348,7 +369,9 @@ TEST(SpinTrackCache, CoarseJacobianTrackKeepsTheResidualsAndNearlyTheJacobians) 
   CacheCosts cc(su, cache);
   auto& [mag, mag_ref, lunar, lunar_ref, defect, defect_ref, q1, rate1] = cc;
   const double clock[1] = {0.003}, mu[1] = {DegToRad(1.5)};
-  const double* pm[5] = {su.q.data(), su.rate.data(), su.aero.data(), su.cal.bias.data(), su.cal.induced.data()};
+  const std::array<double, kSpinWobbleSize> no_wobble{};  // as in the test above
+  const double* pm[6] = {su.q.data(),         su.rate.data(),          su.aero.data(),
+                         su.cal.bias.data(), su.cal.induced.data(), no_wobble.data()};
   const double* pl[5] = {su.q.data(), su.rate.data(), su.aero.data(), clock, mu};
   const double* pd[5] = {su.q.data(), su.rate.data(), su.aero.data(), q1.data(), rate1.data()};
   const Difference dm = Compare(*mag, *mag_ref, pm);
