@@ -8,6 +8,7 @@
 #include <iostream>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <unistd.h>
@@ -132,6 +133,14 @@ TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
   EXPECT_LT(trimmed_rms, rigid_rms);
 }
 
+// A parameter of the summary by name: (value, sigma); fails the test when absent.
+std::pair<double, double> ParameterOf(const JointSolution& sol, const std::string& name) {
+  for (const auto& p : sol.parameters)
+    if (p.name == name) return {p.value, p.sigma};
+  ADD_FAILURE() << "no parameter " << name;
+  return {NAN, NAN};
+}
+
 // The preset flight (configs/sim/a09_209_1.yaml) of one seed.
 SimulationResult SimulatePreset(std::uint64_t seed) {
   return SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", seed);
@@ -167,6 +176,12 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
   EXPECT_GT(ev.window.error_over_sigma, 0.3);
   EXPECT_LT(ev.window.error_over_sigma, 2.0);
   EXPECT_NEAR(std::exp(sol.aero[1]), 10.0 / 7.2, 0.2);  // 10 km / scale height
+  // An axisymmetric body: the inertia asymmetry within 3 sigma of 0.
+  for (const char* name : {"inertia.asymmetry_c1", "inertia.asymmetry_c2"}) {
+    const auto [c, sigma] = ParameterOf(sol, name);
+    EXPECT_GT(sigma, 0.0) << name;
+    EXPECT_LT(std::abs(c), 3.0 * sigma) << name;
+  }
   // The preset's motion is the model's (no torque it lacks): the process noise estimated from the
   // data narrows from its start of 1e-4 rad/s/sqrt(s) on most joins, and the photometer angles fit
   // better than their stated +-4 deg (measured on seed 1, whole window: 2e-6-1e-5, scale 0.18).
@@ -466,6 +481,16 @@ TEST(JointEstimator, LogTorqueOffsetsFollowAnAtmosphereTheModelsFormDoesNot) {
   }
   EXPECT_GT(ascent, 0.5);
   EXPECT_LT(middle, 0.01);
+  // The body's 0.8% transverse asymmetry (I_yy = 1.008 I_t: c = (0.008, 0)) is the wobble's
+  // (models/spin_dynamics.h): measured c1 0.0085 +- 0.0008, c2 0.0001 +- 0.0008. Without it the
+  // axis error's part at twice the spin (0.002 deg) had put the whole window's chi2 fraction at
+  // 0.800, against 0.916 with it.
+  const auto [c1, s1] = ParameterOf(sol, "inertia.asymmetry_c1");
+  const auto [c2, s2] = ParameterOf(sol, "inertia.asymmetry_c2");
+  EXPECT_NEAR(c1, 0.008, 3.0 * s1);
+  EXPECT_NEAR(c2, 0.0, 3.0 * s2);
+  EXPECT_LT(s1, 0.002);
+  EXPECT_GT(EvaluateAttitude(sim.bundle, sol.attitude).window.chi2_below_95, 0.85);
 }
 
 TEST(JointEstimator, HeldLogTorqueOffsetsLeaveTheLayeredAtmospheresError) {
