@@ -135,8 +135,9 @@ struct JointOptions {
   double aero_damping_prior_sigma_s = 0.03;
   /// Prior sigma of each component of the transverse inertia asymmetry c = a (cos 2 phi0, sin 2
   /// phi0) about 0 [-] (models/spin_dynamics.h, SpinWobbleBasis: principal transverse inertias
-  /// I_t (1 +- a), the larger at phi0 from body +y): the dynamic model's wobble at twice the spin,
-  /// free in the whole-window solves. 0.02: a slender body's few per cent (ASSUMED).
+  /// I_t (1 +- a), the larger at phi0 from body +y; in body axes c1 = (I_yy - I_zz) / (I_yy +
+  /// I_zz), c2 = 2 I_yz / (I_yy + I_zz)): the dynamic model's wobble at twice the spin, free in
+  /// the whole-window solves. 0.02: a slender body's few per cent (ASSUMED).
   double inertia_asymmetry_prior_sigma = 0.02;
   /// Each node's log torque offset: the torque over its interval is the model's times exp(d)
   /// (models/spin_dynamics.h), for an atmosphere or aerodynamics the model's form does not follow.

@@ -158,6 +158,10 @@ void AddReprocessCommand(CLI::App& app, Action* action) {
   cmd->add_option("--log-torque-prior", o->joint.dynamic_log_torque_prior_sigma,
                   "joint: prior sigma of each node's log torque offset about 0 where the torque matters [-]")
       ->capture_default_str();
+  cmd->add_option("--asymmetry-prior", o->joint.inertia_asymmetry_prior_sigma,
+                  "joint: prior sigma of the transverse inertia asymmetry c1 = (I_yy - I_zz) / (I_yy + I_zz), "
+                  "c2 = 2 I_yz / (I_yy + I_zz) about 0 (dynamic model: the body's wobble at twice the spin) [-]")
+      ->capture_default_str();
   cmd->add_option("--anchor-trim", o->joint.anchor_trim_factor,
                   "joint: shrink the anchor where its misfit exceeds this x the median (0: never)")
       ->capture_default_str();

@@ -85,6 +85,8 @@ spinaxis_cli_test(reprocess_missing_input 1 "no_such_bundle" reprocess tests/dat
 spinaxis_cli_test(reprocess_bad_method 1 "expected joint or legacy" reprocess configs/a09_209_1.yaml --method bogus --out ${CMAKE_BINARY_DIR}/cli_none)
 spinaxis_cli_test(reprocess_bad_log_torque_walk 1 "dynamic_log_torque_sigma_per_sqrt_s"
                   reprocess configs/a09_209_1.yaml --process-log-torque 0 --t-begin 130 --t-end 150 --out ${CMAKE_BINARY_DIR}/cli_none)
+spinaxis_cli_test(reprocess_bad_asymmetry_prior 1 "inertia_asymmetry_prior_sigma must be in"
+                  reprocess configs/a09_209_1.yaml --asymmetry-prior 0 --t-begin 130 --t-end 150 --out ${CMAKE_BINARY_DIR}/cli_none)
 spinaxis_cli_test(eval_missing 1 "attitude\\.csv|truth\\.csv|flight\\.yaml" eval --truth tests/data/no_such --solution tests/data/no_such)
 
 # fit: the report's refinement fits (1.3.2-1.3.3) on a 200-row A18.006-4 pitch fixture
