@@ -143,8 +143,9 @@ TEST(SpinDynamicsTorqueFree, NodeFromTrackMatchesNodeFromConing) {
 // ---- 1b. The transverse inertia asymmetry's wobble (WobbledRotation) against the rigid body. ----
 
 // Torque-free rigid body with I = diag(I_a, I_t (1 + a), I_t (1 - a)) (body +y the larger: c =
-// (a, 0)), its transverse rate 0.3 rad/s at 45 deg between body +y and +z (where the axial rate's
-// oscillation passes its mean, so that omega_x(t0) is the mean n), over 5 s at 1 ms; the
+// (a, 0)), or with I_yy = I_zz = I_t and the product I_yz = a I_t (the principal axes at 45 deg:
+// c = (0, a)); H_perp / I_t 0.3 rad/s at 45 deg between the principal transverse axes (where the
+// axial rate's oscillation passes its mean, so that omega_x(t0) is the mean n), over 5 s at 1 ms; the
 // axisymmetric track starts from the truth turned back by the wobble there. The mean motions
 // part at order a^2 (the precession rate: 3e-5 rad/s at a = 0.01, 4x less at half of it, which a
 // fit absorbs in h), so the comparison is of the fast part: each error's departure from its mean
@@ -154,9 +155,13 @@ TEST(SpinDynamicsTorqueFree, NodeFromTrackMatchesNodeFromConing) {
 struct WobbleComparison {
   double axis_plain = 0.0, axis_wobbled = 0.0, attitude_plain = 0.0, attitude_wobbled = 0.0;
 };
-WobbleComparison CompareWobble(double a, double I_a_kgm2) {
+WobbleComparison CompareWobble(double a, double I_a_kgm2, bool product = false) {
   const double I_t = 75.0;
-  const Eigen::Matrix3d inertia_B = Eigen::Vector3d(I_a_kgm2, I_t * (1.0 + a), I_t * (1.0 - a)).asDiagonal();
+  Eigen::Matrix3d inertia_B = Eigen::Vector3d(I_a_kgm2, I_t * (1.0 + a), I_t * (1.0 - a)).asDiagonal();
+  if (product) {
+    inertia_B(1, 1) = inertia_B(2, 2) = I_t;
+    inertia_B(1, 2) = inertia_B(2, 1) = a * I_t;
+  }
   RigidBodyOptions options;
   options.method = RigidBodyMethod::kDormandPrince45;
   options.rel_tol = options.abs_tol = 1e-13;
@@ -165,13 +170,18 @@ WobbleComparison CompareWobble(double a, double I_a_kgm2) {
   s0.t_s = 100.0;
   s0.q_NED_B = Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, -0.5, 1.0).normalized()));
   const double A = 0.3;  // |h_perp| [rad/s]: H_perp / I_t at 45 deg in the body
-  s0.omega_B_rad_s = Eigen::Vector3d(kSpinRate_rad_s, A / std::sqrt(2.0) / (1.0 + a), A / std::sqrt(2.0) / (1.0 - a));
+  // H_perp = I_t A along the bisector of the principal axes: at 45 deg between body +y and +z,
+  // or along body +y when they are at 45 deg.
+  const Eigen::Vector3d H_B = product ? Eigen::Vector3d(0.0, I_t * A, 0.0)
+                                      : Eigen::Vector3d(0.0, I_t * A / std::sqrt(2.0), I_t * A / std::sqrt(2.0));
+  s0.omega_B_rad_s(0) = kSpinRate_rad_s;
+  s0.omega_B_rad_s.tail<2>() = inertia_B.bottomRightCorner<2, 2>().inverse() * H_B.tail<2>();
   const double dt = 1e-3;
   std::vector<double> times;
   for (int k = 0; k <= 5000; ++k) times.push_back(100.0 + k * dt);
   const std::vector<RigidBodyState> truth = propagator.Propagate(s0, times);
 
-  const double c[kSpinWobbleSize] = {a, 0.0};
+  const double c[kSpinWobbleSize] = {product ? 0.0 : a, product ? a : 0.0};
   const Eigen::Matrix3d R0 = s0.q_NED_B.toRotationMatrix();
   const Eigen::Vector3d h0 = R0 * inertia_B * s0.omega_B_rad_s / I_t;
   const SpinState<double> st0{R0.col(0), R0.col(1), h0};
@@ -212,8 +222,8 @@ WobbleComparison CompareWobble(double a, double I_a_kgm2) {
     return std::sqrt(sum / count);
   };
   WobbleComparison out{fast_rms(axis_plain), fast_rms(axis_wob), fast_rms(att_plain), fast_rms(att_wob)};
-  std::printf("wobble a %.3f, I_t/I_a %.0f: fast part of the axis error %.3g -> %.3g rad, attitude %.3g -> %.3g rad\n",
-              a, I_t / I_a_kgm2, out.axis_plain, out.axis_wobbled, out.attitude_plain, out.attitude_wobbled);
+  std::printf("wobble a %.3f%s, I_t/I_a %.0f: fast part of the axis error %.3g -> %.3g rad, attitude %.3g -> %.3g rad\n",
+              a, product ? " (product I_yz)" : "", I_t / I_a_kgm2, out.axis_plain, out.axis_wobbled, out.attitude_plain, out.attitude_wobbled);
   return out;
 }
 
@@ -227,6 +237,11 @@ TEST(SpinDynamicsWobble, FollowsTheAsymmetricRigidBody) {
     EXPECT_LT(w.axis_wobbled, left * w.axis_plain);
     EXPECT_LT(w.attitude_wobbled, left * w.attitude_plain);
   }
+  // The principal axes at 45 deg (c2): the same.
+  const WobbleComparison rotated = CompareWobble(0.01, 1.5, true);
+  EXPECT_GT(rotated.axis_plain, 3.5e-5);
+  EXPECT_LT(rotated.axis_wobbled, 0.02 * rotated.axis_plain);
+  EXPECT_LT(rotated.attitude_wobbled, 0.02 * rotated.attitude_plain);
   // No asymmetry: the wobble is zero and the track is the rigid body's.
   const WobbleComparison none = CompareWobble(0.0, 1.5);
   EXPECT_LT(none.axis_plain, 1e-8);
