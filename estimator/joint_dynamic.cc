@@ -936,14 +936,6 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
     for (int i = 0; i < 5; ++i)
       sol->parameters.push_back({PieceNames()[static_cast<size_t>(2 + i)], anchor.motion[static_cast<size_t>(i)], NAN});
   }
-  for (int i = 0; i < kSpinAeroSize; ++i)
-    sol->parameters.push_back({names[aero_col + i], st.aero_[i], std::sqrt(std::max(cov(aero_col + i, aero_col + i), 0.0))});
-  AppendCalibrationParameters(st.cal_, cov, cal_col, &sol->parameters);
-  for (int i = 0; i < kSpinWobbleSize && wobble_col >= 0; ++i)
-    sol->parameters.push_back(
-        {names[static_cast<size_t>(wobble_col + i)], st.wobble_[static_cast<size_t>(i)],
-         std::sqrt(std::max(cov(wobble_col + i, wobble_col + i), 0.0))});
-  sol->inertia_asymmetry = st.wobble_;
   // The covariance columns interval i's attitude depends on: its node's tangent, then the torque
   // model's, then the inertia asymmetry's (where estimated).
   const auto attitude_columns = [&](size_t i) {
@@ -974,10 +966,26 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
         rows.cluster_of_row.insert(rows.cluster_of_row.end(), 3, cluster);
       }
     }
-    std::vector<std::vector<int>> sets(n);
+    std::vector<std::vector<int>> sets(n + 1);
     for (size_t i = 0; i < n; ++i) sets[i] = attitude_columns(i);
+    for (int c = aero_col; c < static_cast<int>(cov.rows()); ++c) sets[n].push_back(c);  // the flight's own
     robust = ClusterRobustCovariance(evaluated, cov, rows, sets);
   }
+  // The flight's parameters (torque model, calibration, inertia asymmetry) with the sigmas of the
+  // same covariance as the attitude's: the cluster-robust one where it is computed. (The model
+  // covariance counts the low-passed samples as independent: the asymmetry's estimates had
+  // scattered 1.3-1.6x its sigmas, session 12.)
+  {
+    const int n_global = static_cast<int>(cov.rows()) - aero_col;
+    const Eigen::MatrixXd P_global = robust.empty() ? Eigen::MatrixXd(cov.bottomRightCorner(n_global, n_global)) : robust.back();
+    const auto sigma = [&](int col) { return std::sqrt(std::max(P_global(col - aero_col, col - aero_col), 0.0)); };
+    for (int i = 0; i < kSpinAeroSize; ++i) sol->parameters.push_back({names[aero_col + i], st.aero_[i], sigma(aero_col + i)});
+    AppendCalibrationParameters(st.cal_, P_global, cal_col - aero_col, &sol->parameters);
+    for (int i = 0; i < kSpinWobbleSize && wobble_col >= 0; ++i)
+      sol->parameters.push_back(
+          {names[static_cast<size_t>(wobble_col + i)], st.wobble_[static_cast<size_t>(i)], sigma(wobble_col + i)});
+  }
+  sol->inertia_asymmetry = st.wobble_;
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
   stage.Mark("covariance");
 

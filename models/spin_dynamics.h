@@ -395,15 +395,21 @@ Eigen::Matrix<T, 3, kSpinWobbleSize> SpinWobbleBasis(const SpinState<T>& s, cons
   return D;
 }
 
-/// R_NED_B of the asymmetric body: the axisymmetric R (from s and psi) turned by dtheta = D c,
-/// as I + [dtheta]x + [dtheta]x^2 / 2 (orthonormal to |dtheta|^3, ~1e-13 here).
-template <typename T, typename C>
-Eigen::Matrix<T, 3, 3> WobbledRotation(const Eigen::Matrix<T, 3, 3>& R, const SpinState<T>& s, const T& psi,
-                                       const T& n, const C* c) {
-  const Eigen::Matrix<T, 3, 1> d = SpinWobbleBasis(s, psi, n) * Eigen::Matrix<T, kSpinWobbleSize, 1>(T(c[0]), T(c[1]));
+/// R turned by the small rotation vector d (NED) [rad], as (I + [d]x + [d]x^2 / 2) R (orthonormal
+/// to |d|^3, ~1e-13 for the wobble).
+template <typename T>
+Eigen::Matrix<T, 3, 3> TurnedBy(const Eigen::Matrix<T, 3, 3>& R, const Eigen::Matrix<T, 3, 1>& d) {
   Eigen::Matrix<T, 3, 3> K;
   K << T(0.0), -d(2), d(1), d(2), T(0.0), -d(0), -d(1), d(0), T(0.0);
   return R + K * R + (K * (K * R)) * 0.5;
+}
+
+/// R_NED_B of the asymmetric body: the axisymmetric R (from s and psi) turned by dtheta = D c.
+template <typename T, typename C>
+Eigen::Matrix<T, 3, 3> WobbledRotation(const Eigen::Matrix<T, 3, 3>& R, const SpinState<T>& s, const T& psi,
+                                       const T& n, const C* c) {
+  return TurnedBy(R, Eigen::Matrix<T, 3, 1>(SpinWobbleBasis(s, psi, n) *
+                                           Eigen::Matrix<T, kSpinWobbleSize, 1>(T(c[0]), T(c[1]))));
 }
 
 template <typename T>

@@ -364,7 +364,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       const double psi = track.spin_rate() * (s.t_s - t0);
       const Eigen::Matrix<double, 3, kSpinWobbleSize> D = SpinWobbleBasis(st, psi, track.spin_rate());
       const Eigen::Matrix3d R =
-          WobbledRotation(SpinTrack<double>::Rotation(st, psi), st, psi, track.spin_rate(), p[5]);
+          TurnedBy(SpinTrack<double>::Rotation(st, psi), Eigen::Vector3d(D * Eigen::Vector2d(p[5][0], p[5][1])));
       const Eigen::Vector3d& f = s.field_NED_mG;
       const Eigen::Vector3d b = R.transpose() * f;
       const Eigen::Matrix3d Rf = R.transpose() * CrossMatrix(f);
