@@ -1084,17 +1084,20 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
       else P = robust[i];
       first_of_interval = true;
     }
-    const double* c_w = st.wobble_.data();
-    const Eigen::Matrix3d R = tracks[0].RotationAt(t, c_w);
+    // The wobble's turn d = D c of the solution's track, on the perturbed tracks too (its own
+    // dependence on the motion is ~1e-4 of the attitude's); D's columns give the asymmetry's.
+    const SpinState<double> s0 = tracks[0].StateAt(t);
+    const Eigen::Matrix3d R0 = SpinTrack<double>::Rotation(s0, tracks[0].spin_rate() * (t - tracks[0].grid().t0_s));
+    const Eigen::Matrix<double, 3, kSpinWobbleSize> D =
+        SpinWobbleBasis<double>(R0.col(0), R0.col(1), s0.h, tracks[0].spin_rate());
+    const Eigen::Vector3d d = D * Eigen::Vector2d(st.wobble_[0], st.wobble_[1]);
+    const Eigen::Matrix3d R = TurnedBy(R0, d);
     const ElAz ref = ElAzFromN(AxisN(R));
     Eigen::MatrixXd J(2, kCols);
     for (int c = 0; c < kMotionCols; ++c)
-      J.col(c) = AxisTangentError(AxisN(tracks[static_cast<size_t>(c + 1)].RotationAt(t, c_w)), ref) / hstep;
-    for (int c = kMotionCols; c < kCols; ++c) {
-      std::array<double, kSpinWobbleSize> w = st.wobble_;
-      w[static_cast<size_t>(c - kMotionCols)] += hstep;
-      J.col(c) = AxisTangentError(AxisN(tracks[0].RotationAt(t, w.data())), ref) / hstep;
-    }
+      J.col(c) = AxisTangentError(AxisN(TurnedBy(tracks[static_cast<size_t>(c + 1)].RotationAt(t), d)), ref) / hstep;
+    for (int c = kMotionCols; c < kCols; ++c)
+      J.col(c) = AxisTangentError(AxisN(TurnedBy(R0, Eigen::Vector3d(d + D.col(c - kMotionCols) * hstep))), ref) / hstep;
     const Eigen::Matrix2d P_axis = J * P * J.transpose();
     if (first_of_interval && !robust.empty()) {
       const double model = (J * P_model * J.transpose()).trace();

@@ -370,29 +370,36 @@ inline constexpr double kSpinWobbleMinRate_rad_s = 1.0;
 /// The 3 x 2 matrix D with dtheta = D c (NED, per unit c) at state s and roll psi [rad] of body +y
 /// from s.y, spin rate n [rad/s]. The axis part is zero where |Phi'| < kSpinWobbleMinRate_rad_s,
 /// the roll part where |Theta'| is, or where e . h is not of n's sign (no axial inertia to turn).
+/// The same from the body axes: the axis e and body +y y_b (NED, the columns of R_NED_B), h and n.
 template <typename T>
-Eigen::Matrix<T, 3, kSpinWobbleSize> SpinWobbleBasis(const SpinState<T>& s, const T& psi, const T& n) {
+Eigen::Matrix<T, 3, kSpinWobbleSize> SpinWobbleBasis(const Eigen::Matrix<T, 3, 1>& e, const Eigen::Matrix<T, 3, 1>& y_b,
+                                                     const Eigen::Matrix<T, 3, 1>& h, const T& n) {
   using std::abs;
-  using std::cos;
-  using std::sin;
   using Vec3 = Eigen::Matrix<T, 3, 1>;
   Eigen::Matrix<T, 3, kSpinWobbleSize> D = Eigen::Matrix<T, 3, kSpinWobbleSize>::Zero();
-  const T eh = s.e.dot(s.h);
+  const T eh = e.dot(h);
   const T rate = 2.0 * n - eh;
   if (!(abs(rate) >= kSpinWobbleMinRate_rad_s)) return D;
-  const Vec3 y_b = s.y * cos(psi) + s.e.cross(s.y) * sin(psi);
-  const Vec3 h_perp = s.h - s.e * eh;
-  const Vec3 refl = y_b * (2.0 * h_perp.dot(y_b)) - h_perp;
-  D.col(0) = s.e.cross(refl) / rate;
+  const Vec3 h_perp = h - e * eh;
+  const T hy = h_perp.dot(y_b);
+  const Vec3 refl = y_b * (2.0 * hy) - h_perp;
+  const Vec3 e_refl = e.cross(refl);
+  D.col(0) = e_refl / rate;
   D.col(1) = -refl / rate;
   const T roll_rate = 2.0 * (n - eh);
   if (abs(roll_rate) >= kSpinWobbleMinRate_rad_s && eh * n > 0.0) {
-    const T hy = h_perp.dot(y_b), hz = h_perp.dot(s.e.cross(y_b));
+    const T hz = h_perp.dot(e.cross(y_b));
     const T k = (n / eh) / (roll_rate * roll_rate);
-    D.col(0) += s.e * (k * (-2.0 * hy * hz));
-    D.col(1) += s.e * (k * (hy * hy - hz * hz));
+    D.col(0) += e * (k * (-2.0 * hy * hz));
+    D.col(1) += e * (k * (hy * hy - hz * hz));
   }
   return D;
+}
+template <typename T>
+Eigen::Matrix<T, 3, kSpinWobbleSize> SpinWobbleBasis(const SpinState<T>& s, const T& psi, const T& n) {
+  using std::cos;
+  using std::sin;
+  return SpinWobbleBasis<T>(s.e, Eigen::Matrix<T, 3, 1>(s.y * cos(psi) + s.e.cross(s.y) * sin(psi)), s.h, n);
 }
 
 /// R turned by the small rotation vector d (NED) [rad], as (I + [d]x + [d]x^2 / 2) R (orthonormal
@@ -405,10 +412,11 @@ Eigen::Matrix<T, 3, 3> TurnedBy(const Eigen::Matrix<T, 3, 3>& R, const Eigen::Ma
 }
 
 /// R_NED_B of the asymmetric body: the axisymmetric R (from s and psi) turned by dtheta = D c.
+/// (R = Rotation(s, psi): its columns are the body axes SpinWobbleBasis needs.)
 template <typename T, typename C>
-Eigen::Matrix<T, 3, 3> WobbledRotation(const Eigen::Matrix<T, 3, 3>& R, const SpinState<T>& s, const T& psi,
-                                       const T& n, const C* c) {
-  return TurnedBy(R, Eigen::Matrix<T, 3, 1>(SpinWobbleBasis(s, psi, n) *
+Eigen::Matrix<T, 3, 3> WobbledRotation(const Eigen::Matrix<T, 3, 3>& R, const SpinState<T>& s, const T& n,
+                                       const C* c) {
+  return TurnedBy(R, Eigen::Matrix<T, 3, 1>(SpinWobbleBasis<T>(R.col(0), R.col(1), s.h, n) *
                                            Eigen::Matrix<T, kSpinWobbleSize, 1>(T(c[0]), T(c[1]))));
 }
 
@@ -416,8 +424,7 @@ template <typename T>
 template <typename C>
 typename SpinTrack<T>::Mat3 SpinTrack<T>::RotationAt(const T& t, const C* wobble) const {
   const SpinState<T> s = StateAt(t);
-  const T psi = n_ * (t - grid_.t0_s);
-  return WobbledRotation(Rotation(s, psi), s, psi, n_, wobble);
+  return WobbledRotation(Rotation(s, n_ * (t - grid_.t0_s)), s, n_, wobble);
 }
 
 /// A node (q [x, y, z, w], rate [h_NED, n, log torque offset 0]) at time t [s] on the torque-free

@@ -40,6 +40,7 @@
 #include <mutex>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <ceres/ceres.h>
@@ -269,6 +270,8 @@ class DynamicMagnetometerResidual {
     std::array<T, kMotorSize> motor;
     for (int k = 0; k < kMotorSize; ++k) motor[static_cast<size_t>(k)] = T(motor_[static_cast<size_t>(k)]);
     const MagnetometerChain<T> chain(constants_, bias, induced, motor.data());
+    bool unwobbled = false;
+    if constexpr (std::is_same_v<T, double>) unwobbled = wobble[0] == 0.0 && wobble[1] == 0.0;
     for (size_t i = 0; i < samples_.size(); ++i) {
       const MagnetometerResidualSample& s = samples_[i];
       T* r = residual + 3 * i;
@@ -276,7 +279,9 @@ class DynamicMagnetometerResidual {
         r[0] = r[1] = r[2] = T(0.0);
         continue;
       }
-      const Vec3 field_B_mG = track.RotationAt(T(s.t_s), wobble).transpose() * s.field_NED_mG.template cast<T>();
+      // (In doubles a wobble held at 0, as in the growth, is skipped.)
+      const Vec3 field_B_mG = (unwobbled ? track.RotationAt(T(s.t_s)) : track.RotationAt(T(s.t_s), wobble)).transpose() *
+                              s.field_NED_mG.template cast<T>();
       chain.template Error<MagnetometerOutput::kVolts>(s, field_B_mG, r);
       for (int j = 0; j < 3; ++j) r[j] *= s.weight / constants_.sigma(j);
     }
@@ -345,6 +350,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     const double t0 = track.grid().t0_s;
     const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
     const Eigen::Matrix3d& G = chain.gain_axes();
+    const bool wobbled = jacobians[5] != nullptr || p[5][0] != 0.0 || p[5][1] != 0.0;
     const int n = num_residuals();
     for (int b = 0; b < 6; ++b) {
       if (jacobians[b] == nullptr) continue;
@@ -360,16 +366,18 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       }
       // b = R^T f; a perturbation R -> (I + [phi]x) R moves it by R^T [f]x phi (the wobble's
       // phi = D dc).
+      // (Held at 0 without its Jacobian, as in the growth, the wobble is skipped.)
       const SpinState<double> st = track.StateAt(s.t_s);
-      const double psi = track.spin_rate() * (s.t_s - t0);
-      const Eigen::Matrix<double, 3, kSpinWobbleSize> D = SpinWobbleBasis(st, psi, track.spin_rate());
-      const Eigen::Matrix3d R =
-          TurnedBy(SpinTrack<double>::Rotation(st, psi), Eigen::Vector3d(D * Eigen::Vector2d(p[5][0], p[5][1])));
+      const Eigen::Matrix3d R0 = SpinTrack<double>::Rotation(st, track.spin_rate() * (s.t_s - t0));
+      Eigen::Matrix<double, 3, kSpinWobbleSize> D = Eigen::Matrix<double, 3, kSpinWobbleSize>::Zero();
+      if (wobbled) D = SpinWobbleBasis<double>(R0.col(0), R0.col(1), st.h, track.spin_rate());
+      const Eigen::Matrix3d R = wobbled ? TurnedBy(R0, Eigen::Vector3d(D * Eigen::Vector2d(p[5][0], p[5][1]))) : R0;
       const Eigen::Vector3d& f = s.field_NED_mG;
       const Eigen::Vector3d b = R.transpose() * f;
       const Eigen::Matrix3d Rf = R.transpose() * CrossMatrix(f);
       const Eigen::Matrix<double, 3, kSpinNodeSlots> db = Rf * tangents->At(s.t_s, st.e);
-      const Eigen::Matrix<double, 3, kSpinWobbleSize> db_c = Rf * D;
+      Eigen::Matrix<double, 3, kSpinWobbleSize> db_c;
+      if (jacobians[5]) db_c = Rf * D;
       const Eigen::Vector3d Ab = constants_.axes_B * b;
       const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
       const double tau = s.t_s - constants_.bias_t_ref_s;
@@ -392,7 +400,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
           jacobians[3][row * 9 + 6 + j] = ks * tau * tau;
         }
         if (jacobians[4]) for (int c = 0; c < 3; ++c) jacobians[4][row * 9 + 3 * j + c] = ks * Ab(c);
-        if (jacobians[5]) {
+        if (jacobians[5]) {  // (wobbled)
           const Eigen::Matrix<double, 1, kSpinWobbleSize> dm_c = G.row(j) * db_c;
           for (int c = 0; c < kSpinWobbleSize; ++c) jacobians[5][row * kSpinWobbleSize + c] = ks * dm_c(c);
         }
