@@ -238,6 +238,18 @@ TEST(JointEstimator, CorrelatedNoiseWidensTheRobustSigmas) {
   EXPECT_GT(MedianInflation(b), 2.0);
   EXPECT_GT(eb.window.error_over_sigma, 0.7);
   EXPECT_LT(eb.window.error_over_sigma, 1.3);
+  // The flight's parameters take their sigmas from the same robust covariance: wider than the
+  // model covariance's on the coloured flight.
+  JointOptions model = o;
+  model.covariance_cluster_s = 0.0;
+  const JointSolution m = SolveJoint(coloured.bundle, model);
+  // Measured: bias.c0_z 0.042 against 0.019, the asymmetry's c1 0.0032 against 0.0023
+  // (induced.b9 1.04x: not held by the magnetometer's noise alone).
+  for (const char* name : {"bias.c0_z", "inertia.asymmetry_c1"}) {
+    const double robust_sigma = ParameterOf(b, name).second, model_sigma = ParameterOf(m, name).second;
+    std::cout << "[ measured ] " << name << " sigma: robust " << robust_sigma << ", model " << model_sigma << "\n";
+    EXPECT_GT(robust_sigma, 1.2 * model_sigma) << name;
+  }
 }
 
 TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
