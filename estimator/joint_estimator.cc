@@ -1166,6 +1166,28 @@ std::string JointSolutionText(const JointSolution& s) {
                     p.name.c_str(), p.value);
     out << buf;
   }
+  // The inertia asymmetry c = a (cos 2 phi0, sin 2 phi0) in words (c1 and c2 nearly uncorrelated:
+  // their sigmas alone).
+  double c[2] = {NAN, NAN}, sc[2] = {NAN, NAN};
+  for (const EstimatedParameter& p : s.parameters)
+    for (int k = 0; k < 2; ++k)
+      if (p.name == (k == 0 ? "inertia.asymmetry_c1" : "inertia.asymmetry_c2")) c[k] = p.value, sc[k] = p.sigma;
+  const double a = std::hypot(c[0], c[1]);
+  if (std::isfinite(a) && std::isfinite(sc[0]) && std::isfinite(sc[1]) && a > 0.0) {
+    const double sa = std::hypot(c[0] * sc[0], c[1] * sc[1]) / a;
+    if (a > 3.0 * sa) {
+      const double phi_deg = RadToDeg(0.5 * std::atan2(c[1], c[0]));
+      const double sphi_deg = RadToDeg(0.5 * std::hypot(c[1] * sc[0], c[0] * sc[1]) / (a * a));
+      std::snprintf(buf, sizeof buf,
+                    "  inertia asymmetry (I_1 - I_2) / (I_1 + I_2) %.2f%% +- %.2f%%, the larger principal transverse "
+                    "axis at %.1f +- %.1f deg from body +y towards +z\n",
+                    100.0 * a, 100.0 * sa, phi_deg, sphi_deg);
+    } else {
+      std::snprintf(buf, sizeof buf, "  inertia asymmetry not seen: %.2f%% +- %.2f%% (below 3 sigma)\n", 100.0 * a,
+                    100.0 * sa);
+    }
+    out << buf;
+  }
   char angles[64] = "no lunar angles";
   if (std::isfinite(s.angle_rms_deg)) std::snprintf(angles, sizeof angles, "angles %.2f deg", s.angle_rms_deg);
   std::snprintf(buf, sizeof buf,

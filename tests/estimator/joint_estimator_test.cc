@@ -182,6 +182,7 @@ TEST(JointEstimator, DynamicModelFollowsTheAscentTorque) {
     EXPECT_GT(sigma, 0.0) << name;
     EXPECT_LT(std::abs(c), 3.0 * sigma) << name;
   }
+  EXPECT_NE(JointSolutionText(sol).find("inertia asymmetry not seen"), std::string::npos) << JointSolutionText(sol);
   // The preset's motion is the model's (no torque it lacks): the process noise estimated from the
   // data narrows from its start of 1e-4 rad/s/sqrt(s) on most joins, and the photometer angles fit
   // better than their stated +-4 deg (measured on seed 1, whole window: 2e-6-1e-5, scale 0.18).
@@ -503,6 +504,10 @@ TEST(JointEstimator, LogTorqueOffsetsFollowAnAtmosphereTheModelsFormDoesNot) {
   EXPECT_NEAR(c2, 0.0, 3.0 * s2);
   EXPECT_LT(s1, 0.002);
   EXPECT_GT(EvaluateAttitude(sim.bundle, sol.attitude).window.chi2_below_95, 0.85);
+  // The summary says it in words: "0.85% +- 0.08%, the larger principal transverse axis at 0.3 +-
+  // 3.1 deg from body +y".
+  EXPECT_NE(JointSolutionText(sol).find("inertia asymmetry (I_1 - I_2) / (I_1 + I_2) 0.8"), std::string::npos)
+      << JointSolutionText(sol);
 }
 
 TEST(JointEstimator, HeldLogTorqueOffsetsLeaveTheLayeredAtmospheresError) {
