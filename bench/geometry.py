@@ -4,8 +4,9 @@
 
 Each variant is configs/sim/a09_209_1.yaml (and, for the telemetry rate, configs/a09_209_1.yaml)
 with one value changed: the half cone, the spin or precession period, the direction of the
-angular momentum, the magnetometer's sample rate. For each, bench/accuracy.py runs seeds 1..N
-(simulate, reprocess with the default options, eval) and this prints one row: seeds solved, the
+angular momentum, the magnetometer's sample rate, the transverse inertia asymmetry. For each,
+bench/accuracy.py runs seeds 1..N (simulate, reprocess with the default options, eval) and this
+prints one row: seeds solved, the
 axis RMS pooled over all epochs of all seeds, the largest per-seed p95, err/sigma (pooled RMS
 error over pooled RMS sigma; target 0.8-1.25), the chi2 fraction (target 0.90-0.98), how many
 seeds the dynamic stage's growth fallback solved (summary.json convergence.growth_fallback), and
@@ -29,8 +30,8 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SIM = os.path.join(REPO, "configs", "sim", "a09_209_1.yaml")
 FLIGHT = os.path.join(REPO, "configs", "a09_209_1.yaml")
 
-# name, what changes, [(file, key, value)]: file "sim" (attitude.initial keys) or "flight"
-# (the magnetometer block's sample_rate_hz).
+# name, what changes, [(file, key, value)]: file "sim" (attitude.initial keys), "inertia"
+# (attitude.inertia keys) or "flight" (the magnetometer block's sample_rate_hz).
 VARIANTS = [
     ("preset", "the preset itself (half cone 26.2 deg, spin 0.175 s, precession 8.67 s)", []),
     ("cone_40", "half cone 40 deg", [("sim", "half_cone_deg", "40.0")]),
@@ -47,6 +48,8 @@ VARIANTS = [
     ("rate_100", "magnetometer at 100 samples/s", [("flight", "sample_rate_hz", "100")]),
     ("rate_1000", "magnetometer at 1000 samples/s", [("flight", "sample_rate_hz", "1000")]),
     ("rate_2000", "magnetometer at 2000 samples/s", [("flight", "sample_rate_hz", "2000")]),
+    ("asym_0.8", "transverse inertia asymmetry 0.8% (I_yy = 1.008 I_t, I_zz = 0.992 I_t)",
+     [("inertia", "transverse_asymmetry", "0.008")]),
 ]
 
 
@@ -74,6 +77,8 @@ def write_variant(name, edits, out):
     for f, key, value in edits:
         if f == "flight":
             flight = set_key(flight, key, value, after=r"^magnetometer:")
+        elif f == "inertia":
+            sim = set_key(sim, key, value, after=r"^\s*inertia:")
         else:
             sim = set_key(sim, key, value, after=r"^\s*initial:")
     flight_path = os.path.join(d, "flight.yaml")

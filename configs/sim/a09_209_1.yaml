@@ -17,6 +17,7 @@ attitude:
   model: rigid_body
   inertia:
     axial_kgm2: 1.5           # I_a [kg m^2] (ASSUMED: a 0.36 m Tomahawk payload); I_t from the periods
+    transverse_asymmetry: 0.0 # I_yy = I_t (1 + e), I_zz = I_t (1 - e): axisymmetric (the mismatch flight has 0.008)
   initial:                    # closed-form state at the reference time (models/coning.h)
     reference_time_s: 342     # [s]: on descent, in the middle of Figure 29's readouts (ASSUMED)
     momentum_el_deg: 69.934   # angular momentum direction, NEU elevation [deg] (TUNED)
