@@ -985,7 +985,6 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
       sol->parameters.push_back(
           {names[static_cast<size_t>(wobble_col + i)], st.wobble_[static_cast<size_t>(i)], sigma(wobble_col + i)});
   }
-  sol->inertia_asymmetry = st.wobble_;
   sol->seconds_covariance = Seconds(t_cov, Clock::now());
   stage.Mark("covariance");
 

@@ -1140,6 +1140,12 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& sol,
   WriteSummaryJson((fs::path(out_dir) / "summary.json").string(), summary);
 }
 
+const EstimatedParameter* FindParameter(const JointSolution& solution, const std::string& name) {
+  for (const EstimatedParameter& p : solution.parameters)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+
 std::string JointSolutionText(const JointSolution& s) {
   std::ostringstream out;
   char buf[256];
@@ -1168,10 +1174,10 @@ std::string JointSolutionText(const JointSolution& s) {
   }
   // The inertia asymmetry c = a (cos 2 phi0, sin 2 phi0) in words (c1 and c2 nearly uncorrelated:
   // their sigmas alone).
-  double c[2] = {NAN, NAN}, sc[2] = {NAN, NAN};
-  for (const EstimatedParameter& p : s.parameters)
-    for (int k = 0; k < 2; ++k)
-      if (p.name == (k == 0 ? "inertia.asymmetry_c1" : "inertia.asymmetry_c2")) c[k] = p.value, sc[k] = p.sigma;
+  const EstimatedParameter* p1 = FindParameter(s, "inertia.asymmetry_c1");
+  const EstimatedParameter* p2 = FindParameter(s, "inertia.asymmetry_c2");
+  const double c[2] = {p1 ? p1->value : NAN, p2 ? p2->value : NAN};
+  const double sc[2] = {p1 ? p1->sigma : NAN, p2 ? p2->sigma : NAN};
   const double a = std::hypot(c[0], c[1]);
   if (std::isfinite(a) && std::isfinite(sc[0]) && std::isfinite(sc[1]) && a > 0.0) {
     const double sa = std::hypot(c[0] * sc[0], c[1] * sc[1]) / a;

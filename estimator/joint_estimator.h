@@ -236,9 +236,6 @@ struct JointSolution {
   bool dynamic = false;
   std::vector<double> node_times_s;
   std::array<double, kSpinAeroSize> aero{};
-  /// The dynamic model's transverse inertia asymmetry c (JointOptions::inertia_asymmetry_prior_sigma);
-  /// 0 in the torque-free model, which leaves it out.
-  std::array<double, kSpinWobbleSize> inertia_asymmetry{};
   double t_begin_s = 0.0, t_end_s = 0.0;
   /// The magnetometer's telemetry rate (from the median step) [Hz], and the decimation and
   /// low-pass half length used at it (JointOptions' values, or what auto gave).
@@ -267,5 +264,8 @@ void WriteJointSolution(const FlightBundle& bundle, const JointSolution& solutio
 
 /// The text a user reads after a run.
 std::string JointSolutionText(const JointSolution& solution);
+
+/// The estimated parameter of that name, or nullptr (not estimated in this solution's model).
+const EstimatedParameter* FindParameter(const JointSolution& solution, const std::string& name);
 
 }  // namespace spinaxis

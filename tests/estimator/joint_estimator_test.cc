@@ -135,8 +135,7 @@ TEST(JointEstimator, AnchorShrinksWhereATorqueReachesIntoIt) {
 
 // A parameter of the summary by name: (value, sigma); fails the test when absent.
 std::pair<double, double> ParameterOf(const JointSolution& sol, const std::string& name) {
-  for (const auto& p : sol.parameters)
-    if (p.name == name) return {p.value, p.sigma};
+  if (const EstimatedParameter* p = FindParameter(sol, name)) return {p->value, p->sigma};
   ADD_FAILURE() << "no parameter " << name;
   return {NAN, NAN};
 }
