@@ -423,8 +423,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   // spin in the fit's model the lateral channels' fills missed by 0.02-0.03 V RMS.
   constexpr int kMaxFilledGap = 16, kNearFilled = 15;
   std::vector<std::vector<double>> field_mG = {mag.x_v, mag.y_v, mag.z_v};
-  for (std::vector<double>& ch : field_mG)
-    for (double& v : ch) v = curve.FieldFromVolts(v);
+  for (std::vector<double>& ch : field_mG) {
+    VendorCurveInverseMemo memo(curve);  // the telemetry's quantised volts
+    for (double& v : ch) v = memo.FieldFromVolts(v);
+  }
   GapFilledSeries grid = FillGaps(mag.t_s, field_mG, dt, f_line_hz, kMaxFilledGap, 5.0);
   {
     // The present rows (in order: neither filled nor bridged) keep their volts; the others go

@@ -344,13 +344,14 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
   const size_t e_end = std::min(mag.size(), i_end + half);
   std::vector<double> t_ext;
   std::array<std::vector<double>, 3> m_ext;
+  VendorCurveInverseMemo memo(curve);  // the telemetry's quantised volts
   for (size_t i = e_begin; i < e_end; ++i) {
     bool out = false;
     std::array<double, 3> v{};
     const double* volts[3] = {&mag.x_v[i], &mag.y_v[i], &mag.z_v[i]};
     for (int c = 0; c < 3; ++c) {
       bool o = false;
-      v[c] = curve.FieldFromVolts(*volts[c], &o);
+      v[c] = memo.FieldFromVolts(*volts[c], &o);
       out = out || o;
     }
     if (out) {

@@ -16,9 +16,10 @@ CalibratedChannel CalibrateChannel(const VendorCurve& curve, const std::vector<d
   CalibratedChannel out;
   out.field_mG.resize(volts_V.size());
   out.out_of_range.assign(volts_V.size(), 0);
+  VendorCurveInverseMemo memo(curve);  // the telemetry's quantised volts
   for (size_t i = 0; i < volts_V.size(); ++i) {
     bool flagged = false;
-    out.field_mG[i] = curve.FieldFromVolts(volts_V[i], &flagged);
+    out.field_mG[i] = memo.FieldFromVolts(volts_V[i], &flagged);
     if (flagged) {
       out.out_of_range[i] = 1;
       ++out.out_of_range_count;

@@ -22,6 +22,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <type_traits>
 #include <vector>
 
@@ -94,6 +96,38 @@ class VendorCurve {
   std::vector<double> slope_V_per_mG_;  ///< PCHIP node slopes [V/mG]
   double bucket_per_mG_ = 0.0;          ///< buckets of SegmentOfField's index per mG [1/mG]
   std::vector<std::size_t> bucket_segment_;  ///< per bucket, the segment of its lower edge
+};
+
+/// FieldFromVolts of one curve behind a direct-mapped memo of the last conversions (kSlots, keyed
+/// by the volts' bits): telemetry volts are quantised (A09.209-1: 10 bits over 0-5 V, ~1000
+/// values), so that a channel's hundred thousand samples need about a thousand inversions. The
+/// results are FieldFromVolts's, bit for bit. Holds the curve by reference (it must outlive
+/// the memo); not thread-safe (one per loop).
+class VendorCurveInverseMemo {
+ public:
+  explicit VendorCurveInverseMemo(const VendorCurve& curve) : curve_(curve) {}
+  double FieldFromVolts(double volts_V, bool* out_of_range = nullptr) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &volts_V, sizeof bits);
+    Slot& s = slots_[(bits ^ (bits >> 29) ^ (bits >> 41)) & (kSlots - 1)];
+    if (!s.used || s.bits != bits) {
+      s.field_mG = curve_.FieldFromVolts(volts_V, &s.out_of_range);
+      s.bits = bits;
+      s.used = true;
+    }
+    if (out_of_range) *out_of_range = s.out_of_range;
+    return s.field_mG;
+  }
+
+ private:
+  static constexpr std::size_t kSlots = 4096;
+  struct Slot {
+    std::uint64_t bits = 0;
+    double field_mG = 0.0;
+    bool out_of_range = false, used = false;
+  };
+  const VendorCurve& curve_;
+  std::vector<Slot> slots_ = std::vector<Slot>(kSlots);
 };
 
 // ---- Template implementation. ----

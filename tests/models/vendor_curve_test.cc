@@ -133,6 +133,35 @@ TEST(VendorCurve, ForwardAndInverseAreExactInverses) {
   EXPECT_LT(worst_volts, 1e-9);
 }
 
+TEST(VendorCurve, InverseMemoReturnsTheInverseBitForBit) {
+  // Quantised volts (10 bits over 0-5 V, as the telemetry), repeated in a random order, and
+  // unquantised ones (each new: a slot reused by a different value), outside the table, NaN.
+  const VendorCurve curve = VendorCurve::Figure19();
+  VendorCurveInverseMemo memo(curve);
+  std::vector<double> volts;
+  for (int k = 0; k < 20000; ++k) volts.push_back(5.0 * ((k * 7919) % 1024) / 1023.0);
+  for (int k = 0; k < 20000; ++k) volts.push_back(0.01 + 4.8 * k / 20000.0);
+  volts.push_back(-0.3);
+  volts.push_back(4.9);
+  volts.push_back(std::numeric_limits<double>::quiet_NaN());
+  size_t out_of_range = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (double v : volts) {
+      bool out_a = false, out_b = true;
+      const double a = curve.FieldFromVolts(v, &out_a);
+      const double b = memo.FieldFromVolts(v, &out_b);
+      ASSERT_EQ(out_a, out_b) << v;
+      out_of_range += out_b;
+      if (std::isnan(a)) {
+        EXPECT_TRUE(std::isnan(b));
+      } else {
+        ASSERT_EQ(a, b) << v;  // exactly
+      }
+    }
+  }
+  EXPECT_GT(out_of_range, 0u);  // the out-of-range flags went through the memo too
+}
+
 TEST(VendorCurve, JetDerivativeEqualsFiniteDifference) {
   using Jet = ceres::Jet<double, 1>;
   const VendorCurve curve = VendorCurve::Figure19();
