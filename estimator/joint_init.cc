@@ -616,8 +616,16 @@ JointInitResult InitialiseSegment(const FlightBundle& bundle, const Environment&
     auto f = [&](double eta) {
       return lunar_cost_fast(br, CandidateParams(br, ax, t_ref, h_NED, e1, e2, eta), terms);
     };
+    // The grid on at most kGridReadouts of the readouts, evenly spread (a 240 s anchor has ~1400:
+    // the grid on all of them had been a tenth of the initialisation's time); the minima refined
+    // on all.
+    constexpr size_t kGridReadouts = 256;
+    std::vector<ReadoutTerms> grid_terms;
+    const size_t every = (terms.size() + kGridReadouts - 1) / kGridReadouts;
+    for (size_t k = 0; k < terms.size(); k += every) grid_terms.push_back(terms[k]);
     std::vector<double> cost(n_eta);
-    for (int k = 0; k < n_eta; ++k) cost[k] = f(k * eta_step);
+    for (int k = 0; k < n_eta; ++k)
+      cost[k] = lunar_cost_fast(br, CandidateParams(br, ax, t_ref, h_NED, e1, e2, k * eta_step), grid_terms);
     std::vector<std::pair<double, int>> minima;
     for (int k = 0; k < n_eta; ++k) {
       const double l = cost[(k + n_eta - 1) % n_eta], r = cost[(k + 1) % n_eta];
