@@ -726,17 +726,25 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
   Eigen::SparseMatrix<double> U(free_cols, clusters + stated_rows);
   U.setFromTriplets(g.begin(), g.end());
   // C U column by column (contiguous columns of C; the rows (C g_B)^T of the transposed product
-  // had taken 3x as long on a whole-window problem), then each set's rows.
-  const Eigen::MatrixXd CU = cov * U;
+  // had taken 3x as long on a whole-window problem), in chunks of kChunk columns (the whole of
+  // it is 1330 x 4355 on a whole flight), each set's rows gathered from the chunk while it is
+  // in cache and added to the set's C M C (C U whole, then each set's rows gathered from it,
+  // strided: 0.15 s of seed 1's run, now 0.06 s; U^T C as one product: 0.12 s).
+  constexpr Eigen::Index kChunk = 128;
   std::vector<Eigen::MatrixXd> out;
   out.reserve(column_sets.size());
-  Eigen::MatrixXd CU_S;
-  for (const std::vector<int>& S : column_sets) {
-    CU_S = CU(S, Eigen::all);
-    Eigen::MatrixXd block = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(S.size()), static_cast<Eigen::Index>(S.size()));
-    block.selfadjointView<Eigen::Lower>().rankUpdate(CU_S);
-    out.push_back(block.selfadjointView<Eigen::Lower>());
+  for (const std::vector<int>& S : column_sets)
+    out.push_back(Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(S.size()), static_cast<Eigen::Index>(S.size())));
+  Eigen::MatrixXd CU, CU_S;
+  for (Eigen::Index k0 = 0; k0 < U.cols(); k0 += kChunk) {
+    const Eigen::Index w = std::min(kChunk, U.cols() - k0);
+    CU.noalias() = cov * U.middleCols(k0, w);
+    for (size_t s = 0; s < column_sets.size(); ++s) {
+      CU_S = CU(column_sets[s], Eigen::all);
+      out[s].selfadjointView<Eigen::Lower>().rankUpdate(CU_S);
+    }
   }
+  for (Eigen::MatrixXd& block : out) block = block.selfadjointView<Eigen::Lower>();
   return out;
 }
 
