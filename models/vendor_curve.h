@@ -74,6 +74,27 @@ class VendorCurve {
   /// Slope dV/dH [V/mG] of the curve at a field [mG] (0 outside the table: saturated).
   double SlopeVoltsPerMg(double field_mG) const;
 
+  /// VoltsFromField(field_mG) and, in *slope_V_per_mG, SlopeVoltsPerMg(field_mG), with one segment
+  /// lookup (the same values: the per-sample Jacobians ask for both).
+  double VoltsAndSlope(double field_mG, double* slope_V_per_mG) const {
+    if (!(field_mG >= field_mG_.front() && field_mG <= field_mG_.back())) {
+      *slope_V_per_mG = 0.0;
+      return VoltsFromField(field_mG);
+    }
+    const std::size_t k = SegmentOfField(field_mG);
+    const double x0 = field_mG_[k], dx = field_mG_[k + 1] - x0;
+    const double s = (field_mG - x0) / dx;
+    const double s2 = s * s, s3 = s2 * s;
+    const double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
+    const double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+    const double dh00 = 6.0 * s2 - 6.0 * s, dh10 = 3.0 * s2 - 4.0 * s + 1.0;
+    const double dh01 = -6.0 * s2 + 6.0 * s, dh11 = 3.0 * s2 - 2.0 * s;
+    *slope_V_per_mG = (dh00 * volts_V_[k] + dh01 * volts_V_[k + 1]) / dx + dh10 * slope_V_per_mG_[k] +
+                      dh11 * slope_V_per_mG_[k + 1];
+    return h00 * volts_V_[k] + h10 * (dx * slope_V_per_mG_[k]) + h01 * volts_V_[k + 1] +
+           h11 * (dx * slope_V_per_mG_[k + 1]);
+  }
+
   /// Field [mG] for an output [V]: the exact inverse of VoltsFromField inside the table. Outside
   /// [MinVolts(), MaxVolts()] returns the end field and sets *out_of_range (if given) to true; a NaN
   /// input returns NaN with *out_of_range = true.

@@ -385,8 +385,9 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
         const VendorCurve& curve = (*constants_.curves)[static_cast<size_t>(j)];
         const double k = s.weight / constants_.sigma(j);
         const size_t row = 3 * i + static_cast<size_t>(j);
-        r[j] = k * (curve.VoltsFromField(m(j)) - s.measured(j));
-        const double ks = k * curve.SlopeVoltsPerMg(m(j));
+        double slope = 0.0;
+        r[j] = k * (curve.VoltsAndSlope(m(j), &slope) - s.measured(j));
+        const double ks = k * slope;
         const Eigen::Matrix<double, 1, kSpinNodeSlots> dm = G.row(j) * db;
         if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = ks * dm(c);
         if (jacobians[1])

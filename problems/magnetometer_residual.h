@@ -361,14 +361,14 @@ class MagnetometerBatchCost final
             value = slope = 0.0;
             for (int n = 0; n < kN; ++n) {
               const double x = m(j) + a * std::sin(2.0 * kPi * (n + 0.5) / kN);
-              value += curve.VoltsFromField(x);
-              slope += curve.SlopeVoltsPerMg(x);
+              double dv = 0.0;
+              value += curve.VoltsAndSlope(x, &dv);
+              slope += dv;
             }
             value /= kN;
             slope /= kN;
           } else {
-            value = curve.VoltsFromField(m(j));
-            slope = curve.SlopeVoltsPerMg(m(j));
+            value = curve.VoltsAndSlope(m(j), &slope);
           }
         }
         r[j] = w * (value - s.measured(j));

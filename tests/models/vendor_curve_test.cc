@@ -162,6 +162,19 @@ TEST(VendorCurve, InverseMemoReturnsTheInverseBitForBit) {
   EXPECT_GT(out_of_range, 0u);  // the out-of-range flags went through the memo too
 }
 
+TEST(VendorCurve, VoltsAndSlopeAreVoltsFromFieldAndSlopeVoltsPerMg) {
+  const VendorCurve curve = VendorCurve::Figure19();
+  for (double h = -700.0; h <= 700.0; h += 0.173) {
+    double slope = -1.0;
+    const double v = curve.VoltsAndSlope(h, &slope);
+    ASSERT_EQ(v, curve.VoltsFromField(h)) << h;  // exactly
+    ASSERT_EQ(slope, curve.SlopeVoltsPerMg(h)) << h;
+  }
+  double slope = -1.0;
+  EXPECT_TRUE(std::isnan(curve.VoltsAndSlope(std::numeric_limits<double>::quiet_NaN(), &slope)));
+  EXPECT_EQ(slope, 0.0);
+}
+
 TEST(VendorCurve, JetDerivativeEqualsFiniteDifference) {
   using Jet = ceres::Jet<double, 1>;
   const VendorCurve curve = VendorCurve::Figure19();
