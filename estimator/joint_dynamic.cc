@@ -1093,10 +1093,14 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
     const Eigen::Matrix3d R = TurnedBy(R0, d);
     const ElAz ref = ElAzFromN(AxisN(R));
     Eigen::MatrixXd J(2, kCols);
-    for (int c = 0; c < kMotionCols; ++c)
-      J.col(c) = AxisTangentError(AxisN(TurnedBy(tracks[static_cast<size_t>(c + 1)].RotationAt(t), d)), ref) / hstep;
+    // (The axis alone: the body +x of a track's rotation is its state's e, whatever the roll.)
+    for (int c = 0; c < kMotionCols; ++c) {
+      const Eigen::Vector3d e = tracks[static_cast<size_t>(c + 1)].StateAt(t).e;
+      J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e, d)), ref) / hstep;
+    }
+    const Eigen::Vector3d e0 = R0.col(0);
     for (int c = kMotionCols; c < kCols; ++c)
-      J.col(c) = AxisTangentError(AxisN(TurnedBy(R0, Eigen::Vector3d(d + D.col(c - kMotionCols) * hstep))), ref) / hstep;
+      J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e0, Eigen::Vector3d(d + D.col(c - kMotionCols) * hstep))), ref) / hstep;
     const Eigen::Matrix2d P_axis = J * P * J.transpose();
     if (first_of_interval && !robust.empty()) {
       const double model = (J * P_model * J.transpose()).trace();

@@ -411,6 +411,15 @@ Eigen::Matrix<T, 3, 3> TurnedBy(const Eigen::Matrix<T, 3, 3>& R, const Eigen::Ma
   return R + K * R + (K * (K * R)) * 0.5;
 }
 
+/// A vector (NED) turned by the same rotation: TurnedBy(R, d).col(k) = TurnedVector(R.col(k), d),
+/// with the same arithmetic (e.g. the body axis alone, without the roll's trigonometry).
+template <typename T>
+Eigen::Matrix<T, 3, 1> TurnedVector(const Eigen::Matrix<T, 3, 1>& v, const Eigen::Matrix<T, 3, 1>& d) {
+  Eigen::Matrix<T, 3, 3> K;
+  K << T(0.0), -d(2), d(1), d(2), T(0.0), -d(0), -d(1), d(0), T(0.0);
+  return v + K * v + (K * (K * v)) * 0.5;
+}
+
 /// R_NED_B of the asymmetric body: the axisymmetric R (from s and psi) turned by dtheta = D c.
 /// (R = Rotation(s, psi): its columns are the body axes SpinWobbleBasis needs.)
 template <typename T, typename C>
