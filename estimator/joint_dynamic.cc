@@ -1099,8 +1099,10 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
       J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e, d)), ref) / hstep;
     }
     const Eigen::Vector3d e0 = R0.col(0);
-    for (int c = kMotionCols; c < kCols; ++c)
-      J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e0, Eigen::Vector3d(d + D.col(c - kMotionCols) * hstep))), ref) / hstep;
+    for (int c = kMotionCols; c < kCols; ++c) {
+      const Eigen::Vector3d dc = d + D.col(c - kMotionCols) * hstep;
+      J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e0, dc)), ref) / hstep;
+    }
     const Eigen::Matrix2d P_axis = J * P * J.transpose();
     if (first_of_interval && !robust.empty()) {
       const double model = (J * P_model * J.transpose()).trace();
