@@ -744,7 +744,7 @@ std::vector<Eigen::MatrixXd> ClusterRobustCovariance(const EvaluatedRows& ev, co
       out[s].selfadjointView<Eigen::Lower>().rankUpdate(CU_S);
     }
   }
-  for (Eigen::MatrixXd& block : out) block = block.selfadjointView<Eigen::Lower>();
+  for (Eigen::MatrixXd& block : out) block = Eigen::MatrixXd(block.selfadjointView<Eigen::Lower>());
   return out;
 }
 
