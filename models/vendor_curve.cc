@@ -168,16 +168,9 @@ std::size_t VendorCurve::SegmentOfField(double field_mG) const {
 }
 
 double VendorCurve::SlopeVoltsPerMg(double field_mG) const {
-  if (!(field_mG >= field_mG_.front() && field_mG <= field_mG_.back())) return 0.0;
-  const std::size_t k = SegmentOfField(field_mG);
-  const double x0 = field_mG_[k], dx = field_mG_[k + 1] - x0;
-  const double s = (field_mG - x0) / dx;
-  const double s2 = s * s;
-  // d/ds of the Hermite basis, divided by dx.
-  const double dh00 = 6.0 * s2 - 6.0 * s, dh10 = 3.0 * s2 - 4.0 * s + 1.0;
-  const double dh01 = -6.0 * s2 + 6.0 * s, dh11 = 3.0 * s2 - 2.0 * s;
-  return (dh00 * volts_V_[k] + dh01 * volts_V_[k + 1]) / dx + dh10 * slope_V_per_mG_[k] +
-         dh11 * slope_V_per_mG_[k + 1];
+  double slope = 0.0;
+  VoltsAndSlope(field_mG, &slope);
+  return slope;
 }
 
 double VendorCurve::FieldFromVolts(double volts_V, bool* out_of_range) const {

@@ -74,8 +74,8 @@ class VendorCurve {
   /// Slope dV/dH [V/mG] of the curve at a field [mG] (0 outside the table: saturated).
   double SlopeVoltsPerMg(double field_mG) const;
 
-  /// VoltsFromField(field_mG) and, in *slope_V_per_mG, SlopeVoltsPerMg(field_mG), with one segment
-  /// lookup (the same values: the per-sample Jacobians ask for both).
+  /// VoltsFromField(field_mG) and, in *slope_V_per_mG, SlopeVoltsPerMg(field_mG) (which calls
+  /// this), with one segment lookup: the per-sample Jacobians ask for both.
   double VoltsAndSlope(double field_mG, double* slope_V_per_mG) const {
     if (!(field_mG >= field_mG_.front() && field_mG <= field_mG_.back())) {
       *slope_V_per_mG = 0.0;
@@ -87,6 +87,7 @@ class VendorCurve {
     const double s2 = s * s, s3 = s2 * s;
     const double h00 = 2.0 * s3 - 3.0 * s2 + 1.0, h10 = s3 - 2.0 * s2 + s;
     const double h01 = -2.0 * s3 + 3.0 * s2, h11 = s3 - s2;
+    // d/ds of the Hermite basis (divided by dx below) for the slope.
     const double dh00 = 6.0 * s2 - 6.0 * s, dh10 = 3.0 * s2 - 4.0 * s + 1.0;
     const double dh01 = -6.0 * s2 + 6.0 * s, dh11 = 3.0 * s2 - 2.0 * s;
     *slope_V_per_mG = (dh00 * volts_V_[k] + dh01 * volts_V_[k + 1]) / dx + dh10 * slope_V_per_mG_[k] +
