@@ -1048,7 +1048,7 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   std::vector<SpinTrack<double>> tracks;
   std::vector<Node> perturbed_nodes;
   std::vector<std::array<double, kSpinAeroSize>> perturbed_aero;
-  Eigen::MatrixXd P(kCols, kCols), P_model(kCols, kCols);
+  Eigen::MatrixXd P(kCols, kCols), P_model(kCols, kCols), J(2, kCols);
   bool first_of_interval = false;
   const double hstep = 1e-6;
   for (int k = 0; k < n_out; ++k) {
@@ -1092,7 +1092,6 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
     const Eigen::Vector3d d = D * Eigen::Vector2d(st.wobble_[0], st.wobble_[1]);
     const Eigen::Matrix3d R = TurnedBy(R0, d);
     const ElAz ref = ElAzFromN(AxisN(R));
-    Eigen::MatrixXd J(2, kCols);
     // (The axis alone: the body +x of a track's rotation is its state's e, whatever the roll.)
     for (int c = 0; c < kMotionCols; ++c) {
       const Eigen::Vector3d e = tracks[static_cast<size_t>(c + 1)].StateAt(t).e;
