@@ -402,22 +402,23 @@ Eigen::Matrix<T, 3, kSpinWobbleSize> SpinWobbleBasis(const SpinState<T>& s, cons
   return SpinWobbleBasis<T>(s.e, Eigen::Matrix<T, 3, 1>(s.y * cos(psi) + s.e.cross(s.y) * sin(psi)), s.h, n);
 }
 
-/// R turned by the small rotation vector d (NED) [rad], as (I + [d]x + [d]x^2 / 2) R (orthonormal
-/// to |d|^3, ~1e-13 for the wobble).
-template <typename T>
-Eigen::Matrix<T, 3, 3> TurnedBy(const Eigen::Matrix<T, 3, 3>& R, const Eigen::Matrix<T, 3, 1>& d) {
-  Eigen::Matrix<T, 3, 3> K;
-  K << T(0.0), -d(2), d(1), d(2), T(0.0), -d(0), -d(1), d(0), T(0.0);
-  return R + K * R + (K * (K * R)) * 0.5;
-}
-
-/// A vector (NED) turned by the same rotation: TurnedBy(R, d).col(k) = TurnedVector(R.col(k), d),
-/// with the same arithmetic (e.g. the body axis alone, without the roll's trigonometry).
+/// A vector (NED) turned by the small rotation vector d (NED) [rad], as (I + [d]x + [d]x^2 / 2) v
+/// (its length kept to |d|^3, ~1e-13 for the wobble).
 template <typename T>
 Eigen::Matrix<T, 3, 1> TurnedVector(const Eigen::Matrix<T, 3, 1>& v, const Eigen::Matrix<T, 3, 1>& d) {
   Eigen::Matrix<T, 3, 3> K;
   K << T(0.0), -d(2), d(1), d(2), T(0.0), -d(0), -d(1), d(0), T(0.0);
   return v + K * v + (K * (K * v)) * 0.5;
+}
+
+/// R turned by the same rotation, column by column (orthonormal to |d|^3): TurnedBy(R, d).col(k) =
+/// TurnedVector(R.col(k), d), so that a body axis alone can be turned without the roll's
+/// trigonometry.
+template <typename T>
+Eigen::Matrix<T, 3, 3> TurnedBy(const Eigen::Matrix<T, 3, 3>& R, const Eigen::Matrix<T, 3, 1>& d) {
+  Eigen::Matrix<T, 3, 3> out;
+  for (int k = 0; k < 3; ++k) out.col(k) = TurnedVector(Eigen::Matrix<T, 3, 1>(R.col(k)), d);
+  return out;
 }
 
 /// R_NED_B of the asymmetric body: the axisymmetric R (from s and psi) turned by dtheta = D c.
