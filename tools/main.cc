@@ -5,6 +5,11 @@
 
 #ifdef __GLIBC__
 #include <malloc.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdlib>
 #endif
 
 #include <CLI/CLI.hpp>
@@ -13,14 +18,38 @@
 #include "models/errors.h"
 #include "tools/commands.h"
 
+#ifdef __GLIBC__
+namespace {
+
+// The heap grown once by 256 MB of address space and that range advised for transparent huge
+// pages (where the kernel's THP mode is `madvise`, as on Debian): a whole-flight reprocessing
+// touches ~140 MB of fresh memory, and 34k faults of 4 kB pages had cost ~8% of its time (perf;
+// 1.61 -> 1.49 s on seed 1 with glibc's own `glibc.malloc.hugetlb=1`, which only the environment
+// can set). Only touched pages are resident. Without THP, or on any failure, nothing changes.
+void AdviseHugePagesForTheHeap() {
+  constexpr size_t kPad = size_t{256} << 20, kHugePage = size_t{2} << 20;
+  mallopt(M_TOP_PAD, static_cast<int>(kPad));
+  void* probe = std::malloc(kHugePage);  // below the mmap threshold: grows the heap by the pad
+  if (probe == nullptr) return;
+  const uintptr_t lo = (reinterpret_cast<uintptr_t>(probe) + kHugePage - 1) & ~(kHugePage - 1);
+  const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0)) & ~(kHugePage - 1);
+  if (hi > lo) madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // advisory: errors ignored
+  std::free(probe);
+  mallopt(M_TOP_PAD, 128 << 10);  // glibc's default
+}
+
+}  // namespace
+#endif
+
 int main(int argc, char** argv) {
 #ifdef __GLIBC__
   // Large blocks (the solver's Jacobians, the covariance's matrices, a few MB each, made and freed
   // at every solve) from the heap instead of fresh mmaps, and freed memory kept: a whole-flight
   // reprocessing took 82k page faults (~12% of its time in the kernel's page-fault path, perf),
-  // 43k with these.
+  // 43k with these; with the heap on huge pages as well, ~1k (seed 1, /usr/bin/time -v).
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);  // above the huge-page range below: it is never given back
+  AdviseHugePagesForTheHeap();
 #endif
   // Ceres's own log lines (glog, to stderr) off below FATAL: each failure they describe reaches
   // the user as the error the estimator throws, or is one it recovers from (a solve that starts
