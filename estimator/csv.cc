@@ -133,6 +133,18 @@ std::string ReadTextFile(const std::string& path) {
     throw LocatedInputError(
         {path, 0, 0, "", std::string("cannot open file: ") + (err ? std::strerror(err) : "unknown error")});
   }
+  // A regular file in one read into a string of its size (a bundle's 7-16 MB tables had gone
+  // through a growing stream buffer and a copy); anything unseekable (a pipe) through the stream.
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size >= 0) {
+    in.seekg(0, std::ios::beg);
+    std::string text(static_cast<size_t>(size), '\0');
+    in.read(text.data(), size);
+    if (in.bad() || in.gcount() != size) throw LocatedInputError({path, 0, 0, "", "read error"});
+    return text;
+  }
+  in.clear();
   std::ostringstream buffer;
   buffer << in.rdbuf();
   if (in.bad()) throw LocatedInputError({path, 0, 0, "", "read error"});

@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <thread>
+
+#include <sys/stat.h>
 
 #include <gtest/gtest.h>
 
@@ -158,6 +161,44 @@ TEST(Csv, StrictReaderThrowsTheFirstErrorAndMissingFile) {
     EXPECT_NE(msg.find(path + ":3: column 3 (y_v)"), std::string::npos) << msg;
   }
   EXPECT_THROW(ReadCsv((dir / "absent.csv").string(), MagSpec()), InputError);
+  fs::remove_all(dir);
+}
+
+// A regular file comes back byte for byte (one sized read), a FIFO through the stream path;
+// a directory and a missing file are errors that name the path.
+TEST(Csv, ReadTextFileReturnsEveryByte) {
+  const fs::path dir = fs::temp_directory_path() / "spinaxis_csv_test_read_text";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string bytes = "t,x_v\r\n0,1\n";
+  bytes.push_back('\0');
+  for (int i = 0; i < 100000; ++i) bytes += static_cast<char>('0' + i % 10);  // no final newline
+  const std::string path = (dir / "text.csv").string();
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << bytes;
+  }
+  EXPECT_EQ(ReadTextFile(path), bytes);
+  const std::string empty = (dir / "empty.csv").string();
+  { std::ofstream out(empty); }
+  EXPECT_EQ(ReadTextFile(empty), "");
+  const std::string fifo = (dir / "fifo.csv").string();
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  std::thread writer([&] {
+    std::ofstream out(fifo, std::ios::binary);
+    out << bytes;
+  });
+  const std::string from_fifo = ReadTextFile(fifo);
+  writer.join();
+  EXPECT_EQ(from_fifo, bytes);
+  for (const std::string& bad : {dir.string(), (dir / "absent.csv").string()}) {
+    try {
+      ReadTextFile(bad);
+      ADD_FAILURE() << "expected InputError for " << bad;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
   fs::remove_all(dir);
 }
 
