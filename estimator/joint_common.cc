@@ -91,8 +91,9 @@ void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Mat
 namespace {
 
 // Ends a solve successfully at the first accepted step that lowers the cost by less than
-// min_cost_change, or after abandon_after iterations at a cost above abandon_cost
-// (JointSolverControl).
+// min_cost_change or after which the next is extrapolated to lower it by less than
+// min_extrapolated_change, or after
+// abandon_after iterations at a cost above abandon_cost (JointSolverControl).
 struct EarlyStop final : ceres::IterationCallback {
   explicit EarlyStop(const JointSolverControl& control) : c(control) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
@@ -107,12 +108,26 @@ struct EarlyStop final : ceres::IterationCallback {
                          it.trust_region_radius > 1e-3 * c.initial_radius;
     const bool small = c.min_cost_change > 0.0 && it.iteration > 0 &&
                        ((it.step_is_successful && it.cost_change < c.min_cost_change) || settled);
+    // An accepted step after which the next one, at the rate of the last two accepted ones
+    // (linear convergence; faster convergence makes this an upper bound), would lower the cost by
+    // less than min_extrapolated_change.
+    bool extrapolated = false;
+    if (it.iteration > 0 && it.step_is_successful) {
+      extrapolated = c.min_extrapolated_change > 0.0 && last_accepted_change > 0.0 &&
+                     it.cost_change * it.cost_change < c.min_extrapolated_change * last_accepted_change;
+      last_accepted_change = it.cost_change;
+    }
     const bool hopeless = c.abandon_after > 0 && it.iteration >= c.abandon_after && it.cost > c.abandon_cost;
-    if (small) converged = true;
-    return small || hopeless ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
+    if (small || extrapolated) {
+      converged = true;
+      by_extrapolation = !small;
+    }
+    return small || extrapolated || hopeless ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
   JointSolverControl c;
   bool converged = false;  // ended on a small cost change (not abandoned)
+  bool by_extrapolation = false;  // ... by min_extrapolated_change
+  double last_accepted_change = 0.0;
 };
 
 }  // namespace
@@ -134,13 +149,18 @@ ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iteration
   // for 5 iterations). The steps stay in the bounds without it (ParameterBlock::Plus clamps).
   so.max_num_line_search_step_size_iterations = 0;
   EarlyStop stop(control);
-  if (control.min_cost_change > 0.0 || control.abandon_after > 0) so.callbacks.push_back(&stop);
+  if (control.min_cost_change > 0.0 || control.min_extrapolated_change > 0.0 || control.abandon_after > 0)
+    so.callbacks.push_back(&stop);
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
   if (stop.converged && summary.termination_type == ceres::USER_SUCCESS) {
     summary.termination_type = ceres::CONVERGENCE;
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "Cost change below %g (JointSolverControl::min_cost_change).", control.min_cost_change);
+    char buf[128];
+    if (stop.by_extrapolation)
+      std::snprintf(buf, sizeof buf, "Next cost change extrapolated below %g (JointSolverControl::min_extrapolated_change).",
+                    control.min_extrapolated_change);
+    else
+      std::snprintf(buf, sizeof buf, "Cost change below %g (JointSolverControl::min_cost_change).", control.min_cost_change);
     summary.message = buf;
   }
   return summary;

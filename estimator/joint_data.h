@@ -132,6 +132,12 @@ struct JointSolverControl {
   /// stopped their 20-iteration creeps, with the same final solution. Such an end is reported as
   /// ceres::CONVERGENCE.
   double min_cost_change = 0.0;
+  /// The solve ends at an accepted step after which the next step's cost change, extrapolated
+  /// from the last two accepted steps' at their rate (c_k^2 / c_k-1: linear convergence; an upper
+  /// bound where the convergence is faster, as Gauss-Newton's near a small-residual optimum), is
+  /// below this (0: never): that step and the Jacobian at its end are not worth their time. Also
+  /// reported as ceres::CONVERGENCE.
+  double min_extrapolated_change = 0.0;
   /// The solve ends after `abandon_after` iterations (0: never) if its cost is still above
   /// abandon_cost: a hypothesis far worse than the best one so far (the anchor's branches).
   int abandon_after = 0;

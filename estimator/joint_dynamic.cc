@@ -86,6 +86,16 @@ constexpr double kGlobalMinCostChange = 1e-3;
 // to 3 digits; 3 intervals per local solve instead of 4 (dynamic_grow_window) were as fast on
 // seed 1, not benched; 2 lost the phase).
 constexpr double kGrowthMinCostChange = 1.0;
+// Both also stopped at an accepted step after which the next one is extrapolated to lower the
+// cost by less than these (JointSolverControl::min_extrapolated_change): seed 1's second
+// noise-pass solve took steps of 1443, 2.02, 0.0036 and 1.8e-5, and now stops after the third.
+// Seed 1 pinned: 1.27-1.49 -> 1.10-1.12 s wall (0.97-1.09 -> 0.80-0.82 s solve); the benches
+// session 13's to 3 digits but the mismatch RMS 0.0290 -> 0.0291 and the photometer-only
+// err/sigma 0.793 -> 0.789. The global one at 1e-2 (stopping after 2.02) was as fast, but the
+// fixed and adapted steps of JointEstimator.AdaptiveStepsGiveTheFixedStepsAttitude came 0.011
+// deg apart (0.0036 at full convergence, 0.0058 at 1e-3).
+constexpr double kGlobalExtrapolatedChange = 1e-3;
+constexpr double kGrowthExtrapolatedChange = 1.0;
 // A dynamic solution whose magnetometer RMS on some axis is above this factor x the torque-free
 // anchor's has not followed the motion (SolveDynamicWindow): the clean, mismatch and damping
 // flights' are 0.9-1.1x.
@@ -377,7 +387,11 @@ class Stage {
     if (sc.cal_free) {
       control.initial_radius = kWarmStartRadius;
       control.min_cost_change = kGlobalMinCostChange;
-    } else control.min_cost_change = kGrowthMinCostChange;
+      control.min_extrapolated_change = kGlobalExtrapolatedChange;
+    } else {
+      control.min_cost_change = kGrowthMinCostChange;
+      control.min_extrapolated_change = kGrowthExtrapolatedChange;
+    }
     ceres::Solver::Summary r = RunJointSolver(&p, max_iterations, sc.hi - sc.lo > 2, control);
     if (!r.IsSolutionUsable() || !Plausible()) {
       nodes_ = nodes;

@@ -256,7 +256,8 @@ TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
   // Window 80-150 s: the ascent's torque at its start, the torque-free coning after. The adapted
   // steps (0.15 rad of turn at |h| + sqrt(kappa): ~0.2 s in the torque-free part, 4x the fixed
   // 0.05 s) must not move the solution by more than a small part of its error (0.13 deg RMS here)
-  // or of its sigma. Measured (seed 1): at most 0.0036 deg apart, the sigma 0.061 deg RMS; on
+  // or of its sigma. Measured (seed 1): at most 0.0036 deg apart, the sigma 0.061 deg RMS (0.0058
+  // deg since the solves stop at an extrapolated cost change below 1e-3, session 14); on
   // the whole window 0.0016 / 0.0017 deg RMS error fixed / adapted.
   const SimulationResult sim = SimulatePreset(1);
   JointOptions o = AscentWindow();
@@ -273,6 +274,7 @@ TEST(JointEstimator, AdaptiveStepsGiveTheFixedStepsAttitude) {
     sigma2 += std::pow(fixed.attitude.rows[k].sigma_axis_rad, 2);
   }
   const double sigma_rms_rad = std::sqrt(sigma2 / static_cast<double>(fixed.attitude.rows.size()));
+  std::cout << "[ measured ] max diff " << RadToDeg(max_diff_rad) << " deg, sigma " << RadToDeg(sigma_rms_rad) << "\n";
   EXPECT_LT(RadToDeg(max_diff_rad), 0.01);
   EXPECT_LT(max_diff_rad, 0.25 * sigma_rms_rad);
 }
