@@ -582,12 +582,15 @@ class Stage {
     return c;
   }
 
-  // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
-  // [lo, hi), through the residual functor.
-  Eigen::Vector3d MagRms(size_t lo, size_t hi) const {
-    const MagnetometerChainConstants c = UnitConstants();
+  // Per interval, the per-axis sum of the squared unweighted magnetometer errors [V^2] over its
+  // used samples, and their count, through the residual functor.
+  struct MagSquares {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     size_t count = 0;
+  };
+  std::vector<MagSquares> MagSquaresPerInterval(size_t lo, size_t hi) const {
+    const MagnetometerChainConstants c = UnitConstants();
+    std::vector<MagSquares> out(hi - lo);
     for (size_t i = lo; i < hi; ++i) {
       const Interval& v = iv_[i];
       std::vector<MagnetometerResidualSample> samples;
@@ -601,11 +604,28 @@ class Stage {
       std::vector<double> e(static_cast<size_t>(f.NumResiduals()));
       const Node& nd = nodes_[i];
       f(nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(), wobble_.data(), e.data());
+      MagSquares& m = out[i - lo];
       for (size_t k = 0; k < samples.size(); ++k)
-        for (int j = 0; j < 3; ++j) sum(j) += e[3 * k + j] * e[3 * k + j];
-      count += samples.size();
+        for (int j = 0; j < 3; ++j) m.sum(j) += e[3 * k + j] * e[3 * k + j];
+      m.count = samples.size();
+    }
+    return out;
+  }
+  // The per-axis RMS [V] over entries [lo, hi) of such sums (MagSquaresPerInterval).
+  static Eigen::Vector3d RmsOf(const std::vector<MagSquares>& squares, size_t lo, size_t hi) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    size_t count = 0;
+    for (size_t i = lo; i < hi; ++i) {
+      sum += squares[i].sum;
+      count += squares[i].count;
     }
     return (sum / static_cast<double>(std::max<size_t>(count, 1))).cwiseSqrt();
+  }
+  // Per-axis RMS of the unweighted magnetometer error [V] over the used samples of intervals
+  // [lo, hi).
+  Eigen::Vector3d MagRms(size_t lo, size_t hi) const {
+    const std::vector<MagSquares> squares = MagSquaresPerInterval(lo, hi);
+    return RmsOf(squares, 0, squares.size());
   }
 
   // The prediction [V] at the current blocks at times ts (ascending, within the window; those
@@ -893,11 +913,12 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   // Jacobians more for the same clean and damping benches to 3 digits; mismatch 0.0297 -> 0.0300
   // deg.)
   size_t an_lo = st.IntervalAt(anchor.t_begin_s), an_hi = st.IntervalAt(anchor.t_end_s - 1e-6) + 1;
-  data.constants.sigma = st.MagRms(an_lo, an_hi).cwiseMax(Eigen::Vector3d::Constant(1e-4));
+  const std::vector<Stage::MagSquares> passes_squares = st.MagSquaresPerInterval(0, n);
+  data.constants.sigma = Stage::RmsOf(passes_squares, an_lo, an_hi).cwiseMax(Eigen::Vector3d::Constant(1e-4));
   data.piece_sigma.assign(n, data.constants.sigma);
   std::vector<Eigen::Vector3d> rms(n);
   for (size_t i = 0; i < n; ++i) {
-    rms[i] = st.MagRms(i, i + 1);
+    rms[i] = Stage::RmsOf(passes_squares, i, i + 1);
     if (rms[i].allFinite() && rms[i].minCoeff() > 0.0) data.piece_sigma[i] = rms[i].cwiseMax(data.constants.sigma);
   }
   const ceres::Solver::Summary summary = st.Solve(all, o.max_iterations);
@@ -1012,8 +1033,9 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   sol->piece_process_noise_log_torque.clear();
   sol->node_times_s.clear();
   std::vector<double> inflation(n, 1.0);
+  const std::vector<Stage::MagSquares> final_squares = st.MagSquaresPerInterval(0, n);
   for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d r = st.MagRms(i, i + 1);
+    const Eigen::Vector3d r = Stage::RmsOf(final_squares, i, i + 1);
     const Eigen::Vector3d ratio = r.cwiseQuotient(data.constants.sigma);
     if (ratio.allFinite() && r.minCoeff() > 0.0) inflation[i] = std::max(1.0, ratio.squaredNorm() / 3.0);
     sol->piece_magnetometer_rms_v.push_back(r);
@@ -1044,7 +1066,7 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   sol->dynamic = true;
   sol->pieces_consistent = true;
   for (double f : inflation) sol->pieces_consistent = sol->pieces_consistent && f <= o.misfit_limit * o.misfit_limit;
-  sol->magnetometer_rms_v = st.MagRms(0, n);
+  sol->magnetometer_rms_v = Stage::RmsOf(final_squares, 0, n);
   sol->magnetometer_rejected = data.rejected;
   sol->magnetometer_spikes = data.spikes;
   sol->magnetometer_used = data.mag.size() - data.rejected;
