@@ -479,6 +479,122 @@ Eigen::MatrixXd NormalMatrix(const ceres::CRSMatrix& crs, int free_cols) {
 
 }  // namespace
 
+bool EvaluateTangentJacobian(ceres::Problem* problem, const std::vector<double*>& blocks,
+                             const std::vector<ceres::ResidualBlockId>& residual_blocks,
+                             std::vector<double>* residuals, ceres::CRSMatrix* jacobian) {
+  struct Column {
+    int first = 0, tangent = 0, ambient = 0;
+    const ceres::Manifold* manifold = nullptr;
+  };
+  std::unordered_map<const double*, Column> columns;
+  int num_cols = 0;
+  for (double* b : blocks) {
+    if (problem->IsParameterBlockConstant(b))
+      throw InputError("EvaluateTangentJacobian: a constant parameter block among the columns");
+    Column c;
+    c.first = num_cols;
+    c.tangent = problem->ParameterBlockTangentSize(b);
+    c.ambient = problem->ParameterBlockSize(b);
+    c.manifold = problem->GetManifold(b);
+    if (!columns.emplace(b, c).second) throw InputError("EvaluateTangentJacobian: a parameter block listed twice");
+    num_cols += c.tangent;
+  }
+  // The rows and the nonzeros first, so that the matrix is allocated once.
+  std::vector<std::vector<double*>> params(residual_blocks.size());
+  size_t num_rows = 0, nonzeros = 0;
+  for (size_t k = 0; k < residual_blocks.size(); ++k) {
+    problem->GetParameterBlocksForResidualBlock(residual_blocks[k], &params[k]);
+    const size_t m = static_cast<size_t>(problem->GetCostFunctionForResidualBlock(residual_blocks[k])->num_residuals());
+    size_t width = 0;
+    for (const double* b : params[k]) {
+      const auto it = columns.find(b);
+      if (it != columns.end()) width += static_cast<size_t>(it->second.tangent);
+    }
+    num_rows += m;
+    nonzeros += m * width;
+  }
+  jacobian->num_rows = static_cast<int>(num_rows);
+  jacobian->num_cols = num_cols;
+  jacobian->rows.assign(num_rows + 1, 0);
+  jacobian->cols.resize(nonzeros);
+  jacobian->values.resize(nonzeros);
+  residuals->resize(num_rows);
+  std::vector<std::vector<double>> ambient;  // per parameter block of a residual: rows x ambient
+  std::vector<double*> jac_ptrs;
+  std::vector<std::pair<int, size_t>> order;  // (first column, parameter index) of the listed ones
+  std::vector<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> tangent;
+  std::vector<double> plus;
+  size_t row = 0, nz = 0;
+  for (size_t k = 0; k < residual_blocks.size(); ++k) {
+    const ceres::CostFunction* cost = problem->GetCostFunctionForResidualBlock(residual_blocks[k]);
+    const int m = cost->num_residuals();
+    const std::vector<double*>& p = params[k];
+    ambient.resize(p.size());
+    jac_ptrs.assign(p.size(), nullptr);
+    order.clear();
+    for (size_t i = 0; i < p.size(); ++i) {
+      const auto it = columns.find(p[i]);
+      if (it == columns.end()) continue;
+      ambient[i].resize(static_cast<size_t>(m) * static_cast<size_t>(it->second.ambient));
+      jac_ptrs[i] = ambient[i].data();
+      order.emplace_back(it->second.first, i);
+    }
+    std::sort(order.begin(), order.end());
+    double* r = residuals->data() + row;
+    if (!cost->Evaluate(p.data(), r, order.empty() ? nullptr : jac_ptrs.data())) return false;
+    for (int a = 0; a < m; ++a)
+      if (!std::isfinite(r[a])) return false;
+    // Each listed block's Jacobian in its tangent space.
+    tangent.resize(order.size());
+    for (size_t o = 0; o < order.size(); ++o) {
+      const size_t i = order[o].second;
+      const Column& c = columns.at(p[i]);
+      const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(
+          ambient[i].data(), m, c.ambient);
+      if (c.manifold == nullptr) {
+        tangent[o] = J;
+      } else {
+        plus.resize(static_cast<size_t>(c.ambient) * static_cast<size_t>(c.tangent));
+        if (!c.manifold->PlusJacobian(p[i], plus.data())) return false;
+        tangent[o].noalias() =
+            J * Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+                    plus.data(), c.ambient, c.tangent);
+      }
+      if (!tangent[o].allFinite()) return false;
+    }
+    if (const ceres::LossFunction* loss = problem->GetLossFunctionForResidualBlock(residual_blocks[k])) {
+      Eigen::Map<Eigen::VectorXd> rv(r, m);
+      const double sq_norm = rv.squaredNorm();
+      double rho[3];
+      loss->Evaluate(sq_norm, rho);
+      const double sqrt_rho1 = std::sqrt(rho[1]);
+      double residual_scaling = sqrt_rho1, alpha_sq_norm = 0.0;
+      if (sq_norm != 0.0 && rho[2] > 0.0) {
+        const double alpha = 1.0 - std::sqrt(1.0 + 2.0 * sq_norm * rho[2] / rho[1]);
+        residual_scaling = sqrt_rho1 / (1.0 - alpha);
+        alpha_sq_norm = alpha / sq_norm;
+      }
+      for (auto& T : tangent) {
+        if (alpha_sq_norm == 0.0) T *= sqrt_rho1;
+        else T = sqrt_rho1 * (T - alpha_sq_norm * rv * (rv.transpose() * T));
+      }
+      rv *= residual_scaling;
+      if (!rv.allFinite()) return false;
+    }
+    for (int a = 0; a < m; ++a, ++row) {
+      for (size_t o = 0; o < order.size(); ++o) {
+        const Column& c = columns.at(p[order[o].second]);
+        for (int t = 0; t < c.tangent; ++t, ++nz) {
+          jacobian->cols[nz] = c.first + t;
+          jacobian->values[nz] = tangent[o](a, t);
+        }
+      }
+      jacobian->rows[row + 1] = static_cast<int>(nz);
+    }
+  }
+  return true;
+}
+
 Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                   const std::vector<double*>& constant_blocks,
                                   const std::vector<std::string>& names, Observability* observability,
@@ -501,7 +617,19 @@ Eigen::MatrixXd TangentCovariance(ceres::Problem* problem, const std::vector<dou
       row += problem->GetCostFunctionForResidualBlock(id)->num_residuals();
     }
   }
-  if (!problem->Evaluate(eo, nullptr, rows ? &rows->residuals : nullptr, nullptr, &crs))
+  // With only free blocks, our own evaluation (the same values in half the memory); with constant
+  // ones listed (their columns zero), Ceres's.
+  bool evaluated;
+  if (eo.parameter_blocks.size() == blocks.size()) {
+    std::vector<ceres::ResidualBlockId> all_blocks;
+    if (!rows) problem->GetResidualBlocks(&all_blocks);
+    std::vector<double> unused_residuals;
+    evaluated = EvaluateTangentJacobian(problem, blocks, rows ? rows->blocks : all_blocks,
+                                        rows ? &rows->residuals : &unused_residuals, &crs);
+  } else {
+    evaluated = problem->Evaluate(eo, nullptr, rows ? &rows->residuals : nullptr, nullptr, &crs);
+  }
+  if (!evaluated)
     throw ComputationError("covariance: the Jacobian at the solution is not finite (a residual or derivative is NaN "
                            "or infinite)");
   Eigen::MatrixXd M = NormalMatrix(crs, free_cols);  // J^T J, then S, then the covariance
@@ -574,14 +702,14 @@ double SelectedCovariance::operator()(int a, int b) const {
 
 SelectedCovariance SelectedTangentCovariance(ceres::Problem* problem, const std::vector<double*>& blocks) {
   SelectedCovariance out;
-  ceres::Problem::EvaluateOptions eo;
-  eo.parameter_blocks = blocks;
-  eo.apply_loss_function = true;
   int n = 0;
   for (double* b : blocks) n += problem->ParameterBlockTangentSize(b);
   if (n == 0) return out;
   ceres::CRSMatrix crs;
-  if (!problem->Evaluate(eo, nullptr, nullptr, nullptr, &crs)) return out;  // not ok: non-finite rows
+  std::vector<ceres::ResidualBlockId> residual_blocks;
+  problem->GetResidualBlocks(&residual_blocks);
+  std::vector<double> residuals;
+  if (!EvaluateTangentJacobian(problem, blocks, residual_blocks, &residuals, &crs)) return out;  // not ok: non-finite rows
   const Eigen::MatrixXd M = NormalMatrix(crs, n);
   out.scale_ = M.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
   // S's lower triangle, sparse, on the Jacobian's structure: every pair of columns a row holds,

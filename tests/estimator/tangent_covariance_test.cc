@@ -3,6 +3,7 @@
 // directions against a dense eigendecomposition computed here from A, on dense, sparse,
 // rank-deficient and large block-banded problems.
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <Eigen/SparseCore>
 #include <ceres/ceres.h>
 #include <gtest/gtest.h>
@@ -507,6 +509,103 @@ TEST(TangentCovariance, LargeRankDeficientProblemFallsBackWithoutCrashing) {
 // Every pair of columns that share a row of the banded problem (a node with itself, with the
 // next node, either with the border, the border with itself) reads the full inverse's value; a
 // pair of nodes two apart is off the pattern and throws; the deficient problem is not ok.
+// A nonlinear residual of a quaternion (4, on EigenQuaternionManifold), a unit vector (3, on
+// SphereManifold<3>) and a plain 2-vector, 3 rows.
+struct Mixed {
+  template <typename T>
+  bool operator()(const T* q, const T* u, const T* x, T* r) const {
+    const Eigen::Quaternion<T> Q(q[3], q[0], q[1], q[2]);  // Eigen's x, y, z, w storage
+    const Eigen::Matrix<T, 3, 1> v = Q * Eigen::Matrix<T, 3, 1>(u[0], u[1], u[2]);
+    r[0] = v(0) * x[0] - T(0.3);
+    r[1] = v(1) + x[1] * x[1] - T(0.2);
+    r[2] = sin(v(2)) + x[0] * x[1] + T(0.1);
+    return true;
+  }
+};
+// Two rows of the plain vector and a held 1-vector.
+struct WithHeld {
+  template <typename T>
+  bool operator()(const T* x, const T* h, T* r) const {
+    r[0] = exp(x[0] * h[0]) - T(1.5);
+    r[1] = x[1] * h[0] * h[0] - T(0.7);
+    return true;
+  }
+};
+// One row of the held vector alone (no columns).
+struct HeldOnly {
+  template <typename T>
+  bool operator()(const T* h, T* r) const {
+    r[0] = h[0] - T(0.25);
+    return true;
+  }
+};
+// rho(s) = s + 0.1 s^2: rho'' > 0, the Corrector's full (curvature) path.
+class ConvexLoss final : public ceres::LossFunction {
+ public:
+  void Evaluate(double s, double rho[3]) const override {
+    rho[0] = s + 0.1 * s * s;
+    rho[1] = 1.0 + 0.2 * s;
+    rho[2] = 0.2;
+  }
+};
+
+// EvaluateTangentJacobian against Ceres's Problem::Evaluate into a CRSMatrix: the same structure
+// (rows, ascending columns per row) and the same residuals and values, with manifolds, a held
+// block, a block without columns, and losses on both of the Corrector's paths (Cauchy: rho'' < 0;
+// a convex one: rho'' > 0) and none.
+TEST(EvaluateTangentJacobian, GivesCeressEvaluation) {
+  std::array<double, 4> q = {0.1, -0.2, 0.3, 0.927};  // x, y, z, w
+  const double qn = std::sqrt(0.01 + 0.04 + 0.09 + 0.927 * 0.927);
+  for (double& c : q) c /= qn;
+  std::array<double, 3> u = {0.6, 0.0, 0.8};
+  std::array<double, 2> x = {0.9, -1.3};
+  std::array<double, 1> h = {1.1};
+  ceres::Problem problem;
+  problem.AddParameterBlock(q.data(), 4, new ceres::EigenQuaternionManifold());
+  problem.AddParameterBlock(u.data(), 3, new ceres::SphereManifold<3>());
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Mixed, 3, 4, 3, 2>(new Mixed), nullptr, q.data(), u.data(),
+                           x.data());
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Mixed, 3, 4, 3, 2>(new Mixed), new ceres::CauchyLoss(0.5),
+                           q.data(), u.data(), x.data());
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<WithHeld, 2, 2, 1>(new WithHeld), new ConvexLoss, x.data(),
+                           h.data());
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<HeldOnly, 1, 1>(new HeldOnly), nullptr, h.data());
+  // Columns in an order unlike the blocks' insertion: x, then q, then u; h held.
+  const std::vector<double*> blocks = {x.data(), q.data(), u.data()};
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = blocks;
+  eo.apply_loss_function = true;
+  std::vector<double> ceres_r;
+  ceres::CRSMatrix ceres_J;
+  ASSERT_TRUE(problem.Evaluate(eo, nullptr, &ceres_r, nullptr, &ceres_J));
+  std::vector<ceres::ResidualBlockId> ids;
+  problem.GetResidualBlocks(&ids);
+  std::vector<double> r;
+  ceres::CRSMatrix J;
+  ASSERT_TRUE(joint_detail::EvaluateTangentJacobian(&problem, blocks, ids, &r, &J));
+  ASSERT_EQ(J.num_rows, 9);
+  ASSERT_EQ(J.num_rows, ceres_J.num_rows);
+  ASSERT_EQ(J.num_cols, 2 + 3 + 2);
+  ASSERT_EQ(J.num_cols, ceres_J.num_cols);
+  EXPECT_EQ(J.rows, ceres_J.rows);
+  EXPECT_EQ(J.cols, ceres_J.cols);
+  ASSERT_EQ(J.values.size(), ceres_J.values.size());
+  for (size_t k = 0; k < J.values.size(); ++k) EXPECT_NEAR(J.values[k], ceres_J.values[k], 1e-13) << "entry " << k;
+  ASSERT_EQ(r.size(), ceres_r.size());
+  for (size_t k = 0; k < r.size(); ++k) EXPECT_NEAR(r[k], ceres_r[k], 1e-14) << "row " << k;
+  // The losses did act: the Cauchy block's rows differ from the plain block's, and the convex
+  // loss's residuals are larger than unweighted.
+  EXPECT_GT(std::abs(J.values[0] - J.values[static_cast<size_t>(J.rows[3])]), 1e-3);
+  EXPECT_GT(std::abs(r[6]), std::abs(std::exp(x[0] * h[0]) - 1.5) * 1.01);
+
+  // A failed cost function is false; a constant block among the columns an InputError.
+  x[0] = NAN;
+  EXPECT_FALSE(joint_detail::EvaluateTangentJacobian(&problem, blocks, ids, &r, &J));
+  x[0] = 0.9;
+  problem.SetParameterBlockConstant(u.data());
+  EXPECT_THROW(joint_detail::EvaluateTangentJacobian(&problem, blocks, ids, &r, &J), InputError);
+}
+
 TEST(SelectedTangentCovariance, PairsSharingARowMatchTheFullInverse) {
   BandedCase c;
   MakeBanded(&c, false);
