@@ -706,10 +706,10 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   // dropouts where every hypothesis of a 240 s anchor failed, while one of its halves worked):
   // the initialisation again on parts of the anchor, the first that fits continued to all of it.
   constexpr double kGrossMisfitV = 0.05;
-  auto gross = [&](const Blocks& b, const std::vector<PieceData>& as, size_t an) {
-    return !std::isfinite(best_cost) || !(MagResidualRms(data, as, b, static_cast<int>(an)).maxCoeff() < kGrossMisfitV);
-  };
-  if (gross(best, assign, anchor)) {
+  // The anchor's RMS at `best` (also the dynamic stage's noise below, at the same blocks).
+  Eigen::Vector3d best_anchor_rms = Eigen::Vector3d::Constant(NAN);
+  if (std::isfinite(best_cost)) best_anchor_rms = MagResidualRms(data, assign, best, static_cast<int>(anchor));
+  if (!std::isfinite(best_cost) || !(best_anchor_rms.maxCoeff() < kGrossMisfitV)) {
     const double ta = anchor_piece.t_begin_s, tb = anchor_piece.t_end_s, len = tb - ta;
     for (const std::array<double, 2>& part : std::vector<std::array<double, 2>>{
              {ta, ta + 0.5 * len}, {ta + 0.5 * len, tb}, {ta + 0.25 * len, tb - 0.25 * len}}) {
@@ -730,6 +730,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       if (s.IsSolutionUsable()) {
         best = grown;
         best_cost = s.final_cost;
+        best_anchor_rms = MagResidualRms(data, assign, best, static_cast<int>(anchor));
         char buf[80];
         std::snprintf(buf, sizeof buf, " (initialised on %.1f-%.1f s)", part[0], part[1]);
         sol.hypothesis += buf;
@@ -816,9 +817,8 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
       r.sigma_angle_rad = std::hypot(r.sigma_angle_rad, rate * r.sigma_t_s);
     }
   };
-  if (dynamics) {
-    data.constants.sigma = MagResidualRms(data, assign, best, static_cast<int>(anchor))
-                               .cwiseMax(Eigen::Vector3d::Constant(1e-4));
+  if (dynamics) {  // (no trimming above: best, assign and anchor as at the gross-misfit test)
+    data.constants.sigma = best_anchor_rms.cwiseMax(Eigen::Vector3d::Constant(1e-4));
     estimate_lunar_noise(true);  // the anchor's motion stands in where the pieces are not solved
     sol.seconds_solve = Seconds(t_solve, Clock::now());
     stage.Mark("lunar_noise");

@@ -209,16 +209,20 @@ class MagnetometerBatchResidual
     constants_.Check(kOutput);
     for (int i = 0; i < K; ++i) {
       MagnetometerResidualSample& s = samples_[static_cast<std::size_t>(i)];
-      std::ostringstream where;
-      where << "magnetometer residual: sample " << i << " at t = " << s.t_s << " s: ";
-      if (!std::isfinite(s.t_s)) throw InputError(where.str() + "non-finite time");
+      // (The message only when thrown: a stream per sample had been ~3% of a whole-flight run.)
+      const auto where = [&] {
+        std::ostringstream w;
+        w << "magnetometer residual: sample " << i << " at t = " << s.t_s << " s: ";
+        return w.str();
+      };
+      if (!std::isfinite(s.t_s)) throw InputError(where() + "non-finite time");
       if (!(s.weight >= 0.0 && std::isfinite(s.weight)))
-        throw InputError(where.str() + "weight must be finite and >= 0");
+        throw InputError(where() + "weight must be finite and >= 0");
       if (s.weight == 0.0) {
         if (!s.measured.allFinite()) s.measured.setZero();
         if (!s.field_NED_mG.allFinite()) s.field_NED_mG.setZero();
       } else if (!s.measured.allFinite() || !s.field_NED_mG.allFinite()) {
-        throw InputError(where.str() + "non-finite measurement or field (give it weight 0 to exclude it)");
+        throw InputError(where() + "non-finite measurement or field (give it weight 0 to exclude it)");
       }
     }
   }
