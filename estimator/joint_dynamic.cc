@@ -862,11 +862,15 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
       sc.aero_free = local_aero_free;
       st.Solve(sc, 20);
     }
-    // All active nodes together every 20 steps (measured on seeds 1-4: every 10 gave the same
-    // errors to 1e-4 deg in twice the time); every 5 where the local solves hold the torque
-    // model, which only these solves fit then (a 6 deg cone: at 20, the local solves misfit from
-    // ~320 s on as the descent's torque grew, 0.2-0.3 V; at 5, 0.0015 deg, err/sigma 0.73).
-    if (++steps % (local_aero_free ? 20 : 5) == 0) st.Solve(active(stride), 20);
+    // All active nodes together every 5 steps where the local solves hold the torque model,
+    // which only these solves fit then (a 6 deg cone: at 20, the local solves misfit from ~320 s
+    // on as the descent's torque grew, 0.2-0.3 V; at 5, 0.0015 deg, err/sigma 0.73). Where the
+    // local solves fit it, the coarse solve below is the first of all nodes together: every 20
+    // steps until session 14 (seeds 1-4: every 10 gave the same errors to 1e-4 deg in twice the
+    // time), then never, which saved 0.05-0.07 s of seed 1's 0.17 s growth with the benches the
+    // same to 3 digits but the damping flight's RMS 0.0107 -> 0.0109 deg (seed 5: 0.0158 ->
+    // 0.0162), and all 48 geometry flights solved.
+    if (!local_aero_free && ++steps % 5 == 0) st.Solve(active(stride), 20);
   }
   // ---- Everything free, first on the growth's subset of the samples, then on all of them; the
   // noise from the anchor's intervals; once more. ----

@@ -422,23 +422,23 @@ void ExpectFallbackFollows(double half_cone_deg, std::uint64_t seed, const std::
 }
 
 TEST(JointEstimator, GrowthFallsBackToAHeldTorqueModelWhereTheEndsPullItApart) {
-  // A 12 deg cone instead of 26. The growth's local solves with the torque model free fitted it
-  // to each end's altitudes in turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps) until
-  // the integration at the other end diverged and no solve was usable ("Residual and Jacobian
-  // evaluation failed", and every row of the failed blocks in Ceres's log); that try now ends
-  // after the growth. With the torque model held in the local solves: 0.0015 deg, err/sigma 0.75,
-  // chi2 fraction 0.978 (seed 1).
-  ExpectFallbackFollows(12.0, 1, "growth");
+  // A small cone instead of 26 deg. The growth's local solves with the torque model free fitted it
+  // to each end's altitudes in turn (a0 -0.05 / 0.39 / 0.006 / 0.48 in successive steps on a 12
+  // deg cone) until the integration at the other end diverged and no solve was usable ("Residual
+  // and Jacobian evaluation failed", and every row of the failed blocks in Ceres's log); that try
+  // now ends in the growth. With the torque model held in the local solves: 0.0015 deg, err/sigma
+  // 0.75, chi2 fraction 0.978 (12 deg, seed 1). Since session 14 (no all-node solves in the free
+  // growth) the 12 deg cone's seeds 1, 3 and 4 grow without the fallback; a 9 deg cone's seed 4
+  // diverges as described (the fallback then 0.0013 deg, err/sigma 0.66).
+  ExpectFallbackFollows(9.0, 4, "integration diverged in the growth");
 }
 
 TEST(JointEstimator, GrowthFallsBackWhereItsResidualsAreFarAboveTheAnchors) {
-  // The same geometry, seed 3: the first try's growth ended usable but 0.28-0.38 V from the data
-  // (the anchor's torque-free fit 0.0024-0.0029 V); it ran on through 10 noise passes to 18.8 deg
-  // with sigmas of 1.7 deg, 34 s. Now the misfit after the growth ends that try: 0.0012 deg,
-  // err/sigma 0.60.
-  // (On the bundle written to CSV, 0.28-0.38 V after the growth; in memory here the integration
-  // diverged in it: either ends the try there.)
-  ExpectFallbackFollows(12.0, 3, "growth");
+  // A 12 deg cone: the first try's growth ended usable but 0.28-0.38 V from the data (seed 3 until
+  // session 14; the anchor's torque-free fit 0.0024-0.0029 V); it ran on through 10 noise passes
+  // to 18.8 deg with sigmas of 1.7 deg, 34 s. Now the misfit after the growth ends that try. Seed 2
+  // since session 14: 0.38-0.40 V after the growth, the fallback 0.0018 deg, err/sigma 0.90.
+  ExpectFallbackFollows(12.0, 2, "magnetometer residuals");
 }
 
 TEST(JointEstimator, TheFallbacksGrowthSolvesAllNodesOftenEnoughForTheDescent) {
