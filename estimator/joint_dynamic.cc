@@ -1131,16 +1131,27 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
         SpinWobbleBasis<double>(R0.col(0), R0.col(1), s0.h, tracks[0].spin_rate());
     const Eigen::Vector3d d = D * Eigen::Vector2d(st.wobble_[0], st.wobble_[1]);
     const Eigen::Matrix3d R = TurnedBy(R0, d);
-    const ElAz ref = ElAzFromN(AxisN(R));
+    // The axis error (d_el, cos(el) d_az: AxisTangentError's) of a perturbed axis v to first order
+    // in its hstep perturbation: its difference from the axis along the directions of increasing
+    // elevation and azimuth (without two atan2 per column and epoch: 228k on a whole flight).
+    const Eigen::Vector3d a_ref = AxisN(R);
+    const ElAz ref = ElAzFromN(a_ref);
+    const double se = std::sin(ref.el_rad), ce = std::cos(ref.el_rad);
+    const double sa = std::sin(ref.az_rad), ca = std::cos(ref.az_rad);
+    const Eigen::Vector3d u_el(-se * ca, -se * sa, ce), u_az(-sa, ca, 0.0);
+    const auto tangent_error = [&](const Eigen::Vector3d& v_N) {
+      const Eigen::Vector3d dv = v_N - a_ref;
+      return Eigen::Vector2d(u_el.dot(dv), u_az.dot(dv));
+    };
     // (The axis alone: the body +x of a track's rotation is its state's e, whatever the roll.)
     for (int c = 0; c < kMotionCols; ++c) {
       const Eigen::Vector3d e = tracks[static_cast<size_t>(c + 1)].StateAt(t).e;
-      J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e, d)), ref) / hstep;
+      J.col(c) = tangent_error(NeuFromNed<double>(TurnedVector(e, d))) / hstep;
     }
     const Eigen::Vector3d e0 = R0.col(0);
     for (int c = kMotionCols; c < kCols; ++c) {
       const Eigen::Vector3d dc = d + D.col(c - kMotionCols) * hstep;
-      J.col(c) = AxisTangentError(NeuFromNed<double>(TurnedVector(e0, dc)), ref) / hstep;
+      J.col(c) = tangent_error(NeuFromNed<double>(TurnedVector(e0, dc))) / hstep;
     }
     const Eigen::Matrix2d P_axis = J * P * J.transpose();
     if (first_of_interval && !robust.empty()) {
