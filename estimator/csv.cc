@@ -420,7 +420,7 @@ void WriteCsvAtomic(const std::string& path, const std::vector<std::string>& hea
                                ", column '" + header[j] + "' is " + Num(v) +
                                "; only finite numbers can be written");
       }
-      text += FormatRoundTrip(v);
+      AppendRoundTrip(v, &text);
     }
     text += '\n';
   }

@@ -39,14 +39,20 @@ void AppendIndent(std::string& out, int indent, int depth) {
 
 }  // namespace
 
-std::string FormatRoundTrip(double value) {
+void AppendRoundTrip(double value, std::string* out) {
   if (!std::isfinite(value)) {
     throw ComputationError("cannot write a non-finite number (NaN or infinity)");
   }
   char buffer[64];
   const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
   if (result.ec != std::errc()) throw ComputationError("number formatting failed");
-  return std::string(buffer, result.ptr);
+  out->append(buffer, result.ptr);
+}
+
+std::string FormatRoundTrip(double value) {
+  std::string out;
+  AppendRoundTrip(value, &out);
+  return out;
 }
 
 std::string JsonQuote(const std::string& text) {

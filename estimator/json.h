@@ -69,5 +69,7 @@ std::string JsonQuote(const std::string& text);
 /// Shortest decimal text that reads back to exactly `value` (std::to_chars); throws
 /// ComputationError when not finite. Used by the JSON and CSV writers.
 std::string FormatRoundTrip(double value);
+/// The same text appended to *out (no temporary string: the CSV writer's ~10^5 numbers).
+void AppendRoundTrip(double value, std::string* out);
 
 }  // namespace spinaxis
