@@ -13,8 +13,8 @@
 //      h process noise: the new node is the current end integrated over the new interval (the
 //      torque-free continuation where that diverges), then the last dynamic_grow_window
 //      intervals and the torque model (bounded at 5 prior sigmas in every solve) are solved on
-//      every dynamic_grow_stride-th sample (the rest held); every 20 steps all active nodes
-//      together; a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is
+//      every dynamic_grow_stride-th sample (the rest held; all active nodes together first in
+//      step 4); a solve that is unusable or leaves an implausible node (|h| >= 50 rad/s) is
 //      rolled back; the log torque offsets held at 0. A try whose growth ends 20x above the
 //      torque-free anchor's magnetometer RMS (or diverged), that has no usable solve, or whose
 //      solution ends 3x above that RMS or leaves 1% of the data's spread, is run again with the
