@@ -92,8 +92,8 @@ namespace {
 
 // Ends a solve successfully at the first accepted step that lowers the cost by less than
 // min_cost_change or after which the next is extrapolated to lower it by less than
-// min_extrapolated_change, or after
-// abandon_after iterations at a cost above abandon_cost (JointSolverControl).
+// min_extrapolated_change, or after abandon_after iterations at a cost above abandon_cost
+// (JointSolverControl).
 struct EarlyStop final : ceres::IterationCallback {
   explicit EarlyStop(const JointSolverControl& control) : c(control) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
