@@ -521,7 +521,13 @@ bool EvaluateTangentJacobian(ceres::Problem* problem, const std::vector<double*>
   residuals->resize(num_rows);
   std::vector<std::vector<double>> ambient;  // per parameter block of a residual: rows x ambient
   std::vector<double*> jac_ptrs;
-  std::vector<std::pair<int, size_t>> order;  // (first column, parameter index) of the listed ones
+  struct Listed {
+    int first = 0;                  // the block's first column
+    size_t index = 0;               // its position in the residual block's parameters
+    const Column* column = nullptr;
+    bool operator<(const Listed& o) const { return first < o.first; }
+  };
+  std::vector<Listed> order;  // the residual block's listed parameters, by column
   std::vector<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> tangent;
   std::vector<double> plus;
   size_t row = 0, nz = 0;
@@ -537,7 +543,7 @@ bool EvaluateTangentJacobian(ceres::Problem* problem, const std::vector<double*>
       if (it == columns.end()) continue;
       ambient[i].resize(static_cast<size_t>(m) * static_cast<size_t>(it->second.ambient));
       jac_ptrs[i] = ambient[i].data();
-      order.emplace_back(it->second.first, i);
+      order.push_back({it->second.first, i, &it->second});
     }
     std::sort(order.begin(), order.end());
     double* r = residuals->data() + row;
@@ -547,8 +553,8 @@ bool EvaluateTangentJacobian(ceres::Problem* problem, const std::vector<double*>
     // Each listed block's Jacobian in its tangent space.
     tangent.resize(order.size());
     for (size_t o = 0; o < order.size(); ++o) {
-      const size_t i = order[o].second;
-      const Column& c = columns.at(p[i]);
+      const size_t i = order[o].index;
+      const Column& c = *order[o].column;
       const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(
           ambient[i].data(), m, c.ambient);
       if (c.manifold == nullptr) {
@@ -583,7 +589,7 @@ bool EvaluateTangentJacobian(ceres::Problem* problem, const std::vector<double*>
     }
     for (int a = 0; a < m; ++a, ++row) {
       for (size_t o = 0; o < order.size(); ++o) {
-        const Column& c = columns.at(p[order[o].second]);
+        const Column& c = *order[o].column;
         for (int t = 0; t < c.tangent; ++t, ++nz) {
           jacobian->cols[nz] = c.first + t;
           jacobian->values[nz] = tangent[o](a, t);
