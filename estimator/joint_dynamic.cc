@@ -256,10 +256,13 @@ class Stage {
   }
 
   // joins (optional): each join's index and residual block; mags (optional): each interval's
-  // magnetometer block and its index.
+  // magnetometer block and its index, with a row per sample and axis (for the clusters of the
+  // covariance); without, the magnetometer blocks are the samples' normal equations
+  // (DynamicMagnetometerCost::Rows::kCompressed) where that is fewer rows.
   void Build(const Scope& sc, ceres::Problem* p,
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* joins = nullptr,
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* mags = nullptr) {
+    using Rows = DynamicMagnetometerCost::Rows;
     const size_t n = nodes_.size();
     std::vector<char> present(n, 0);
     // One track cache per interval, shared by its magnetometer, lunar and defect costs. Their
@@ -298,8 +301,10 @@ class Stage {
             o_.interval_loss_factor > 0.0
                 ? new ceres::CauchyLoss(std::sqrt(o_.interval_loss_factor * 3.0 * static_cast<double>(samples.size())))
                 : nullptr;
+        const Rows rows =
+            !mags && 3 * samples.size() > 2 * DynamicMagnetometerCost::kCompressedRows ? Rows::kCompressed : Rows::kSamples;
         const ceres::ResidualBlockId id =
-            p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor), loss,
+            p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor, rows), loss,
                                 nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(),
                                 wobble_.data());
         if (mags) mags->emplace_back(i, id);

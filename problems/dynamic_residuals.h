@@ -319,49 +319,130 @@ class DynamicMagnetometerResidual {
 /// compares them). The wobble's columns are exact (it is linear in c); its own dependence on the
 /// motion (~1e-4 of the attitude's) is left out of the motion's columns. Needs
 /// dither_amplitude_mG = 0 (tabulate the averaged curve with VendorCurve::Dithered instead).
+///
+/// Rows::kCompressed gives the block's normal equations in kCompressedRows rows instead of 3 per
+/// sample: with the Jacobian J and residuals r of the samples, rows [R; 0] and residuals
+/// [r~; e] where R^T R = J^T J, R^T r~ = J^T r and e^2 = |r|^2 - |r~|^2, so that the block's
+/// squared norm, gradient and Gauss-Newton matrix (and with them a loss function's correction,
+/// which sees only those) are the samples' to rounding, for any linear solver: |J d + r|^2 =
+/// |R d + r~|^2 + e^2. Without Jacobians the residuals are [0, ..., 0, |r|]. The samples' rows,
+/// 20x as many on a 2 s interval of 110 samples/s, had been most of the solver's linear algebra
+/// and memory. Only for solvers: the rows are not the samples' (their RMS, clusters or plots
+/// need Rows::kSamples). R from a pivoted Cholesky factor of J^T J scaled to unit diagonal, ended
+/// at pivots below 1e-13 of the first (rounding).
 class DynamicMagnetometerCost final : public ceres::CostFunction {
  public:
+  enum class Rows { kSamples, kCompressed };
+  static constexpr int kColumns = kSpinNodeSlots + kBiasSize + kInducedSize + kSpinWobbleSize;
+  static constexpr int kCompressedRows = kColumns + 1;
+
   /// As DynamicMagnetometerResidual; throws InputError when a dither amplitude is set.
   DynamicMagnetometerCost(std::shared_ptr<const SpinGrid> grid, std::vector<MagnetometerResidualSample> samples,
-                          const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor)
+                          const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor,
+                          Rows rows = Rows::kSamples)
       : DynamicMagnetometerCost(std::make_shared<SpinTrackCache>(std::move(grid)), std::move(samples), constants,
-                                motor) {}
+                                motor, rows) {}
   /// The interval's motion from a cache shared with its other costs.
   DynamicMagnetometerCost(std::shared_ptr<const SpinTrackCache> cache, std::vector<MagnetometerResidualSample> samples,
-                          const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor)
+                          const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor,
+                          Rows rows = Rows::kSamples)
       : model_(cache ? cache->grid() : nullptr, std::move(samples), constants, motor), cache_(std::move(cache)),
-        constants_(constants), motor_(motor) {
+        constants_(constants), motor_(motor), compressed_(rows == Rows::kCompressed) {
     if (constants.dither_amplitude_mG.maxCoeff() > 0.0)
       throw InputError("dynamic magnetometer cost: tabulate the dithered curve (VendorCurve::Dithered)");
-    set_num_residuals(model_.NumResiduals());
+    set_num_residuals(compressed_ ? kCompressedRows : model_.NumResiduals());
     *mutable_parameter_block_sizes() = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize,
                                         kSpinWobbleSize};
   }
+
+  bool compressed() const { return compressed_; }
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     // A track that left the finite numbers is an evaluation Ceres cannot use (false: it shortens
     // the step), not residuals full of NaN (which Ceres logs in full, every row, before the same).
     const std::shared_ptr<const SpinTrack<double>> double_track = cache_->Track(p[0], p[1], p[2]);
     if (!double_track->Finite()) return false;
-    if (jacobians == nullptr) return model_.Residuals(*double_track, p[3], p[4], p[5], residuals);
-    const SpinTrack<double>& track = *double_track;
+    if (jacobians == nullptr && !compressed_) return model_.Residuals(*double_track, p[3], p[4], p[5], residuals);
+    if (jacobians == nullptr) {
+      std::vector<double> r(static_cast<size_t>(model_.NumResiduals()));
+      if (!model_.Residuals(*double_track, p[3], p[4], p[5], r.data())) return false;
+      std::fill(residuals, residuals + kCompressedRows, 0.0);
+      residuals[kColumns] = Eigen::Map<const Eigen::VectorXd>(r.data(), static_cast<Eigen::Index>(r.size())).norm();
+      return true;
+    }
     const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
     if (!tangents->Finite()) return false;
-    const double t0 = track.grid().t0_s;
-    const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
-    const Eigen::Matrix3d& G = chain.gain_axes();
-    const bool wobbled = jacobians[5] != nullptr || p[5][0] != 0.0 || p[5][1] != 0.0;
     const int n = num_residuals();
     for (int b = 0; b < 6; ++b) {
       if (jacobians[b] == nullptr) continue;
       std::fill(jacobians[b], jacobians[b] + n * parameter_block_sizes()[static_cast<size_t>(b)], 0.0);
     }
+    const bool wobble_columns = jacobians[5] != nullptr;
+    if (!compressed_) {
+      ForEachRow(*double_track, *tangents, p, wobble_columns, [&](size_t row, int j, double r, const RowVector& u) {
+        residuals[row] = r;
+        ScatterRow(j, u, row, jacobians);
+      });
+      return true;
+    }
+    return Compress(*double_track, *tangents, p, jacobians, residuals);
+  }
+
+ private:
+  // One row's Jacobian in a channel's own columns: the motion's kSpinNodeSlots, then the
+  // channel's bias c0, c1, c2, its row of the induced matrix, the wobble.
+  static constexpr int kRowEntries = kSpinNodeSlots + 3 + 3 + kSpinWobbleSize;
+  using RowVector = Eigen::Matrix<double, kRowEntries, 1>;
+
+  // Channel j's row entry k as a column of the block order (node q, node rate, aero, bias,
+  // induced, wobble).
+  static constexpr int ColumnOf(int j, int k) {
+    return k < kSpinNodeSlots            ? k
+           : k < kSpinNodeSlots + 3      ? kSpinNodeSlots + j + 3 * (k - kSpinNodeSlots)
+           : k < kSpinNodeSlots + 6      ? kSpinNodeSlots + kBiasSize + 3 * j + (k - kSpinNodeSlots - 3)
+                                         : kSpinNodeSlots + kBiasSize + kInducedSize + (k - kSpinNodeSlots - 6);
+  }
+  // Column c's parameter block and its index there.
+  static constexpr int kBlockStart[7] = {0,
+                                         kSpinNodeQSize,
+                                         kSpinNodeQSize + kSpinNodeRateSize,
+                                         kSpinNodeSlots,
+                                         kSpinNodeSlots + kBiasSize,
+                                         kSpinNodeSlots + kBiasSize + kInducedSize,
+                                         kColumns};
+  static int BlockOf(int c) {
+    int b = 0;
+    while (c >= kBlockStart[b + 1]) ++b;
+    return b;
+  }
+
+  // Row `row` of the samples' Jacobians (channel j, entries u) into the blocks asked for.
+  void ScatterRow(int j, const RowVector& u, size_t row, double** jacobians) const {
+    for (int k = 0; k < kRowEntries; ++k) {
+      const int c = ColumnOf(j, k), b = BlockOf(c);
+      if (jacobians[b] == nullptr) continue;
+      const int size = parameter_block_sizes()[static_cast<size_t>(b)];
+      jacobians[b][row * static_cast<size_t>(size) + static_cast<size_t>(c - kBlockStart[b])] = u(k);
+    }
+  }
+
+  // f(row, channel, residual, entries) for every row of a sample with weight (a zero-weight
+  // sample's rows are 0: residuals[row] = 0 is the caller's). wobble_columns: the wobble's
+  // entries are computed (else 0).
+  template <typename F>
+  void ForEachRow(const SpinTrack<double>& track, const SpinTrackTangents& tangents, double const* const* p,
+                  bool wobble_columns, F&& f) const {
+    const double t0 = track.grid().t0_s;
+    const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
+    const Eigen::Matrix3d& G = chain.gain_axes();
+    const bool wobbled = wobble_columns || p[5][0] != 0.0 || p[5][1] != 0.0;
     const std::vector<MagnetometerResidualSample>& samples = model_.samples();
+    RowVector u;
     for (size_t i = 0; i < samples.size(); ++i) {
       const MagnetometerResidualSample& s = samples[i];
-      double* r = residuals + 3 * i;
       if (s.weight == 0.0) {
-        r[0] = r[1] = r[2] = 0.0;
+        u.setZero();
+        for (int j = 0; j < 3; ++j) f(3 * i + static_cast<size_t>(j), j, 0.0, u);
         continue;
       }
       // b = R^T f; a perturbation R -> (I + [phi]x) R moves it by R^T [f]x phi (the wobble's
@@ -372,49 +453,137 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       Eigen::Matrix<double, 3, kSpinWobbleSize> D = Eigen::Matrix<double, 3, kSpinWobbleSize>::Zero();
       if (wobbled) D = SpinWobbleBasis<double>(R0.col(0), R0.col(1), st.h, track.spin_rate());
       const Eigen::Matrix3d R = wobbled ? TurnedBy(R0, Eigen::Vector3d(D * Eigen::Vector2d(p[5][0], p[5][1]))) : R0;
-      const Eigen::Vector3d& f = s.field_NED_mG;
-      const Eigen::Vector3d b = R.transpose() * f;
-      const Eigen::Matrix3d Rf = R.transpose() * CrossMatrix(f);
-      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = Rf * tangents->At(s.t_s, st.e);
-      Eigen::Matrix<double, 3, kSpinWobbleSize> db_c;
-      if (jacobians[5]) db_c = Rf * D;
+      const Eigen::Vector3d& fN = s.field_NED_mG;
+      const Eigen::Vector3d b = R.transpose() * fN;
+      const Eigen::Matrix3d Rf = R.transpose() * CrossMatrix(fN);
+      const Eigen::Matrix<double, 3, kSpinNodeSlots> db = Rf * tangents.At(s.t_s, st.e);
+      Eigen::Matrix<double, 3, kSpinWobbleSize> db_c = Eigen::Matrix<double, 3, kSpinWobbleSize>::Zero();
+      if (wobble_columns) db_c = Rf * D;
       const Eigen::Vector3d Ab = constants_.axes_B * b;
       const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
       const double tau = s.t_s - constants_.bias_t_ref_s;
       for (int j = 0; j < 3; ++j) {
         const VendorCurve& curve = (*constants_.curves)[static_cast<size_t>(j)];
         const double k = s.weight / constants_.sigma(j);
-        const size_t row = 3 * i + static_cast<size_t>(j);
         double slope = 0.0;
-        r[j] = k * (curve.VoltsAndSlope(m(j), &slope) - s.measured(j));
+        const double r = k * (curve.VoltsAndSlope(m(j), &slope) - s.measured(j));
         const double ks = k * slope;
-        const Eigen::Matrix<double, 1, kSpinNodeSlots> dm = G.row(j) * db;
-        if (jacobians[0]) for (int c = 0; c < kSpinNodeQSize; ++c) jacobians[0][row * kSpinNodeQSize + c] = ks * dm(c);
-        if (jacobians[1])
-          for (int c = 0; c < kSpinNodeRateSize; ++c)
-            jacobians[1][row * kSpinNodeRateSize + c] = ks * dm(kSpinNodeQSize + c);
-        if (jacobians[2])
-          for (int c = 0; c < kSpinAeroSize; ++c) jacobians[2][row * kSpinAeroSize + c] = ks * dm(kSpinAeroSlot + c);
-        if (jacobians[3]) {
-          jacobians[3][row * 9 + j] = ks;
-          jacobians[3][row * 9 + 3 + j] = ks * tau;
-          jacobians[3][row * 9 + 6 + j] = ks * tau * tau;
-        }
-        if (jacobians[4]) for (int c = 0; c < 3; ++c) jacobians[4][row * 9 + 3 * j + c] = ks * Ab(c);
-        if (jacobians[5]) {  // (wobbled)
-          const Eigen::Matrix<double, 1, kSpinWobbleSize> dm_c = G.row(j) * db_c;
-          for (int c = 0; c < kSpinWobbleSize; ++c) jacobians[5][row * kSpinWobbleSize + c] = ks * dm_c(c);
+        u.head<kSpinNodeSlots>() = ks * (G.row(j) * db).transpose();
+        u(kSpinNodeSlots) = ks;
+        u(kSpinNodeSlots + 1) = ks * tau;
+        u(kSpinNodeSlots + 2) = ks * tau * tau;
+        u.segment<3>(kSpinNodeSlots + 3) = ks * Ab;
+        u.tail<kSpinWobbleSize>() = ks * (G.row(j) * db_c).transpose();
+        f(3 * i + static_cast<size_t>(j), j, r, u);
+      }
+    }
+  }
+
+  // Rows::kCompressed with Jacobians (the class comment).
+  bool Compress(const SpinTrack<double>& track, const SpinTrackTangents& tangents, double const* const* p,
+                double** jacobians, double* residuals) const {
+    // Per channel, the rows' entries stacked, then their normal matrix (symmetric rank updates).
+    const Eigen::Index m = static_cast<Eigen::Index>(model_.samples().size());
+    std::array<Eigen::Matrix<double, Eigen::Dynamic, kRowEntries>, 3> U;
+    std::array<Eigen::VectorXd, 3> rj;
+    for (int j = 0; j < 3; ++j) {
+      U[static_cast<size_t>(j)].resize(m, kRowEntries);
+      rj[static_cast<size_t>(j)].resize(m);
+    }
+    double r2 = 0.0;
+    ForEachRow(track, tangents, p, jacobians[5] != nullptr, [&](size_t row, int j, double r, const RowVector& u) {
+      const Eigen::Index i = static_cast<Eigen::Index>(row / 3);
+      U[static_cast<size_t>(j)].row(i) = u.transpose();
+      rj[static_cast<size_t>(j)](i) = r;
+      r2 += r * r;
+    });
+    Eigen::Matrix<double, kColumns, kColumns> A = Eigen::Matrix<double, kColumns, kColumns>::Zero();
+    Eigen::Matrix<double, kColumns, 1> g = Eigen::Matrix<double, kColumns, 1>::Zero();
+    for (int j = 0; j < 3; ++j) {
+      Eigen::Matrix<double, kRowEntries, kRowEntries> Aj = Eigen::Matrix<double, kRowEntries, kRowEntries>::Zero();
+      Aj.selfadjointView<Eigen::Lower>().rankUpdate(U[static_cast<size_t>(j)].transpose());
+      const Eigen::Matrix<double, kRowEntries, 1> gj = U[static_cast<size_t>(j)].transpose() * rj[static_cast<size_t>(j)];
+      for (int a = 0; a < kRowEntries; ++a) {
+        g(ColumnOf(j, a)) += gj(a);
+        for (int b = 0; b <= a; ++b) {
+          const int ca = ColumnOf(j, a), cb = ColumnOf(j, b);
+          A(std::max(ca, cb), std::min(ca, cb)) += Aj(a, b);
         }
       }
+    }
+    // The columns of the blocks asked for.
+    std::array<int, kColumns> active;
+    int na = 0;
+    for (int c = 0; c < kColumns; ++c)
+      if (jacobians[BlockOf(c)] != nullptr) active[static_cast<size_t>(na++)] = c;
+    using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kColumns, kColumns>;
+    using Vector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kColumns, 1>;
+    Square S(na, na);
+    Vector scale(na), gs(na);
+    for (int a = 0; a < na; ++a) {
+      const double d = A(active[static_cast<size_t>(a)], active[static_cast<size_t>(a)]);
+      scale(a) = d > 0.0 ? std::sqrt(d) : 1.0;
+    }
+    for (int a = 0; a < na; ++a) {
+      gs(a) = g(active[static_cast<size_t>(a)]) / scale(a);
+      for (int b = 0; b <= a; ++b)
+        S(a, b) = S(b, a) = A(active[static_cast<size_t>(a)], active[static_cast<size_t>(b)]) / (scale(a) * scale(b));
+    }
+    // Pivoted Cholesky of S, the largest remaining diagonal first, ended where it falls below
+    // kRankTolerance of the first (the rest of the Schur complement, whose entries are at most its
+    // diagonal, is rounding: the columns of c0, c1 and c2 on a 2 s interval 140 s from t_ref are
+    // collinear to ~1e-11): S = R_s^T R_s with R_s's rows in pivot order, its columns S's.
+    Square W = S;
+    Square Rs = Square::Zero(na, na);
+    std::array<int, kColumns> perm;
+    for (int a = 0; a < na; ++a) perm[static_cast<size_t>(a)] = a;
+    int rank = 0;
+    const double first = na > 0 ? W.diagonal().maxCoeff() : 0.0;
+    if (!std::isfinite(first) || !std::isfinite(r2)) return false;
+    for (int k = 0; k < na; ++k) {
+      Eigen::Index best = 0;
+      const double pivot = W.diagonal().tail(na - k).maxCoeff(&best);
+      if (!(pivot > kRankTolerance * first)) break;
+      const int pk = k + static_cast<int>(best);
+      if (pk != k) {
+        W.row(k).swap(W.row(pk));
+        W.col(k).swap(W.col(pk));
+        std::swap(perm[static_cast<size_t>(k)], perm[static_cast<size_t>(pk)]);
+      }
+      const double inv_d = 1.0 / std::sqrt(pivot);
+      for (int j = k; j < na; ++j) Rs(k, perm[static_cast<size_t>(j)]) = W(k, j) * inv_d;
+      const int rest = na - k - 1;
+      W.bottomRightCorner(rest, rest).noalias() -=
+          (W.col(k).tail(rest) * (1.0 / pivot)) * W.row(k).tail(rest);
+      rank = k + 1;
+    }
+    // R_s^T r~ = gs on the pivots' rows: forward substitution in pivot order.
+    Vector rt = Vector::Zero(na);
+    for (int k = 0; k < rank; ++k) {
+      double v = gs(perm[static_cast<size_t>(k)]);
+      for (int i = 0; i < k; ++i) v -= Rs(i, perm[static_cast<size_t>(k)]) * rt(i);
+      rt(k) = v / Rs(k, perm[static_cast<size_t>(k)]);
+    }
+    // Unscaled: R = R_s diag(scale).
+    Square R = Rs;
+    for (int a = 0; a < na; ++a) R.col(a) *= scale(a);
+    std::fill(residuals, residuals + kCompressedRows, 0.0);
+    for (int k = 0; k < na; ++k) residuals[k] = rt(k);
+    residuals[kColumns] = std::sqrt(std::max(r2 - rt.squaredNorm(), 0.0));
+    for (int a = 0; a < na; ++a) {
+      const int c = active[static_cast<size_t>(a)], b = BlockOf(c);
+      const size_t size = static_cast<size_t>(parameter_block_sizes()[static_cast<size_t>(b)]);
+      for (int k = 0; k < na; ++k) jacobians[b][static_cast<size_t>(k) * size + static_cast<size_t>(c - kBlockStart[b])] = R(k, a);
     }
     return true;
   }
 
- private:
   DynamicMagnetometerResidual model_;
   std::shared_ptr<const SpinTrackCache> cache_;
   MagnetometerChainConstants constants_;
   std::array<double, kMotorSize> motor_;
+  bool compressed_ = false;
+  static constexpr double kRankTolerance = 1e-13;
 };
 
 /// One lunar measurement of an interval.

@@ -4,6 +4,7 @@
 // to the autodiff functors at points visited in any order (no stale track), bad input rejected.
 #include "problems/dynamic_residuals.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -164,6 +165,125 @@ TEST(DynamicMagnetometer, RejectsADitherAmplitudeAndEmptyInput) {
   std::vector<MagnetometerResidualSample> bad = su.samples;
   bad[3].measured(1) = std::nan("");
   EXPECT_THROW(DynamicMagnetometerResidual(su.grid, bad, su.constants, su.cal.motor), InputError);
+}
+
+// J^T J, J^T r and |r|^2 of a cost's rows at p, over the blocks not in `held` (their Jacobians
+// not asked for), in the blocks' order.
+struct Normal {
+  Eigen::MatrixXd A;
+  Eigen::VectorXd g;
+  double r2 = 0.0, r2_without_jacobians = 0.0;
+};
+Normal NormalOf(const ceres::CostFunction& f, const double* const* p, const std::vector<int>& held) {
+  const int n = f.num_residuals();
+  const std::vector<int32_t>& sizes = f.parameter_block_sizes();
+  int cols = 0;
+  for (int32_t s : sizes) cols += s;
+  std::vector<std::vector<double>> jac(sizes.size());
+  std::vector<double*> ptr(sizes.size(), nullptr);
+  for (size_t b = 0; b < sizes.size(); ++b) {
+    if (std::find(held.begin(), held.end(), static_cast<int>(b)) != held.end()) continue;
+    jac[b].assign(static_cast<size_t>(n * sizes[b]), std::nan(""));  // every entry must be written
+    ptr[b] = jac[b].data();
+  }
+  std::vector<double> r(static_cast<size_t>(n));
+  EXPECT_TRUE(f.Evaluate(p, r.data(), ptr.data()));
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(n, cols);
+  int c0 = 0;
+  for (size_t b = 0; b < sizes.size(); ++b) {
+    for (int i = 0; i < n && ptr[b]; ++i)
+      for (int c = 0; c < sizes[b]; ++c) J(i, c0 + c) = jac[b][static_cast<size_t>(i * sizes[b] + c)];
+    c0 += sizes[b];
+  }
+  const Eigen::Map<const Eigen::VectorXd> rv(r.data(), n);
+  Normal out;
+  out.A = J.transpose() * J;
+  out.g = J.transpose() * rv;
+  out.r2 = rv.squaredNorm();
+  EXPECT_TRUE(f.Evaluate(p, r.data(), nullptr));
+  out.r2_without_jacobians = rv.squaredNorm();
+  return out;
+}
+
+TEST(DynamicMagnetometer, CompressedRowsGiveTheSamplesNormalEquations) {
+  Fixture su;
+  using Rows = DynamicMagnetometerCost::Rows;
+  const DynamicMagnetometerCost samples(su.grid, su.samples, su.constants, su.cal.motor, Rows::kSamples);
+  const DynamicMagnetometerCost compressed(su.grid, su.samples, su.constants, su.cal.motor, Rows::kCompressed);
+  EXPECT_FALSE(samples.compressed());
+  ASSERT_TRUE(compressed.compressed());
+  EXPECT_EQ(samples.num_residuals(), 3 * static_cast<int>(su.samples.size()));
+  EXPECT_EQ(compressed.num_residuals(), DynamicMagnetometerCost::kCompressedRows);
+  // Away from the truth (residuals of many sigmas), with and without the wobble, every block
+  // free, the calibration held (as in the growth), the wobble held.
+  std::array<double, kSpinNodeRateSize> rate = su.rate;
+  rate[1] += 0.01;
+  CalibrationBlocks cal = su.cal;
+  cal.bias[0] += 3.0;
+  cal.induced[4] += 0.01;
+  for (const std::array<double, kSpinWobbleSize>& wobble :
+       {std::array<double, kSpinWobbleSize>{}, std::array<double, kSpinWobbleSize>{0.005, 0.002}}) {
+    const double* p[6] = {su.q.data(), rate.data(), su.aero.data(), cal.bias.data(), cal.induced.data(), wobble.data()};
+    for (const std::vector<int>& held : {std::vector<int>{}, std::vector<int>{3, 4, 5}, std::vector<int>{5}}) {
+      const Normal a = NormalOf(samples, p, held), b = NormalOf(compressed, p, held);
+      ASSERT_TRUE(a.A.allFinite() && b.A.allFinite() && b.g.allFinite());
+      EXPECT_GT(a.r2, 1e3);  // far from the optimum: the gradient is not trivially zero
+      EXPECT_GT(a.g.norm(), 1.0);
+      EXPECT_NEAR(b.r2, a.r2, 1e-10 * a.r2);
+      EXPECT_NEAR(b.r2_without_jacobians, a.r2, 1e-10 * a.r2);
+      // Relative to each entry's column scales (J^T J spans ~20 orders: tau^2 ~ 2e4 s^2 against
+      // radians).
+      const Eigen::VectorXd d = a.A.diagonal().cwiseMax(1e-300).cwiseSqrt();
+      double worst_A = 0.0, worst_g = 0.0;
+      for (int i = 0; i < a.A.rows(); ++i) {
+        worst_g = std::max(worst_g, std::abs(a.g(i) - b.g(i)) / (d(i) * std::sqrt(a.r2)));
+        for (int j = 0; j < a.A.cols(); ++j) worst_A = std::max(worst_A, std::abs(a.A(i, j) - b.A(i, j)) / (d(i) * d(j)));
+      }
+      std::printf("wobble %d, %zu held: worst scaled |J^T J - R^T R| %.2g, |J^T r - R^T r~| %.2g\n",
+                  wobble[0] != 0.0, held.size(), worst_A, worst_g);
+      EXPECT_LT(worst_A, 1e-12);
+      EXPECT_LT(worst_g, 1e-9);
+    }
+  }
+}
+
+TEST(DynamicMagnetometer, CompressedRowsSolveToTheSamplesSolution) {
+  // One interval's node from a perturbed start, under a Cauchy loss on the block, both ways.
+  Fixture su;
+  using Rows = DynamicMagnetometerCost::Rows;
+  std::array<std::array<double, kSpinNodeRateSize>, 2> rate;
+  std::array<std::array<double, 4>, 2> q;
+  std::array<ceres::Solver::Summary, 2> summary;
+  for (int k = 0; k < 2; ++k) {
+    q[k] = su.q;
+    rate[k] = su.rate;
+    q[k][2] += 3e-3;
+    rate[k][0] += 4e-3;
+    rate[k][3] += 0.01;
+    ceres::Problem problem;
+    problem.AddResidualBlock(new DynamicMagnetometerCost(su.grid, su.samples, su.constants, su.cal.motor,
+                                                         k == 0 ? Rows::kSamples : Rows::kCompressed),
+                             new ceres::CauchyLoss(30.0), q[k].data(), rate[k].data(), su.aero.data(),
+                             su.cal.bias.data(), su.cal.induced.data(), su.wobble.data());
+    problem.SetManifold(q[k].data(), new ceres::EigenQuaternionManifold());
+    for (double* b : {su.aero.data(), su.cal.bias.data(), su.cal.induced.data(), su.wobble.data()})
+      problem.SetParameterBlockConstant(b);
+    problem.SetParameterBlockConstant(su.aero.data());
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;  // on J itself: the compression holds for it too
+    so.function_tolerance = 1e-14;
+    so.gradient_tolerance = 1e-14;
+    so.parameter_tolerance = 1e-14;
+    ceres::Solve(so, &problem, &summary[k]);
+    ASSERT_TRUE(summary[k].IsSolutionUsable()) << summary[k].BriefReport();
+  }
+  EXPECT_GT(summary[0].initial_cost, 100.0);  // under the loss: 1/2 rho(|r|^2)
+  EXPECT_NEAR(summary[1].initial_cost, summary[0].initial_cost, 1e-9 * summary[0].initial_cost);
+  EXPECT_LT(summary[0].final_cost, 1e-6);  // the fixture's truth
+  EXPECT_LT(summary[1].final_cost, 1e-6);
+  for (int c = 0; c < 4; ++c) EXPECT_NEAR(q[1][c], q[0][c], 1e-9);
+  for (int c = 0; c < kSpinNodeRateSize; ++c) EXPECT_NEAR(rate[1][c], rate[0][c], 1e-9);
+  EXPECT_NEAR(rate[1][0], su.rate[0], 1e-7);
 }
 
 TEST(SpinNodeDefect, ZeroForTheIntegratedNeighbourAndSeesAJump) {
