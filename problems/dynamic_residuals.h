@@ -252,6 +252,14 @@ class DynamicMagnetometerResidual {
         throw InputError("dynamic magnetometer residual: non-finite sample at t = " + std::to_string(s.t_s) + " s");
       }
     }
+    // The motor line is a constant here: its value at each sample once (four sines a sample had
+    // been ~4% of a whole-flight reprocessing).
+    const std::array<double, kBiasSize> no_bias{};
+    const std::array<double, kInducedSize> no_induced{};
+    const MagnetometerChain<double> chain(constants_, no_bias.data(), no_induced.data(), motor_.data());
+    line_mG_.reserve(samples_.size());
+    for (const MagnetometerResidualSample& s : samples_) line_mG_.push_back(MotorInterferenceMg(chain.motor_line(), s.t_s));
+    if (!line_mG_.empty() && !std::isfinite(line_mG_.back().sum())) throw InputError("dynamic magnetometer residual: non-finite motor line");
   }
 
   int NumResiduals() const { return 3 * static_cast<int>(samples_.size()); }
@@ -282,7 +290,7 @@ class DynamicMagnetometerResidual {
       // (In doubles a wobble held at 0, as in the growth, is skipped.)
       const Vec3 field_B_mG = (unwobbled ? track.RotationAt(T(s.t_s)) : track.RotationAt(T(s.t_s), wobble)).transpose() *
                               s.field_NED_mG.template cast<T>();
-      chain.template Error<MagnetometerOutput::kVolts>(s, field_B_mG, r);
+      chain.template ErrorWithLine<MagnetometerOutput::kVolts>(s, field_B_mG, line_mG_[i].template cast<T>(), r);
       for (int j = 0; j < 3; ++j) r[j] *= s.weight / constants_.sigma(j);
     }
     return true;
@@ -301,10 +309,13 @@ class DynamicMagnetometerResidual {
   }
 
   const std::vector<MagnetometerResidualSample>& samples() const { return samples_; }
+  /// The motor line at sample i [mG].
+  const Eigen::Vector3d& line_mG(size_t i) const { return line_mG_[i]; }
 
  private:
   std::shared_ptr<const SpinGrid> grid_;
   std::vector<MagnetometerResidualSample> samples_;
+  std::vector<Eigen::Vector3d> line_mG_;
   MagnetometerChainConstants constants_;
   std::array<double, kMotorSize> motor_;
 };
@@ -460,7 +471,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       Eigen::Matrix<double, 3, kSpinWobbleSize> db_c = Eigen::Matrix<double, 3, kSpinWobbleSize>::Zero();
       if (wobble_columns) db_c = Rf * D;
       const Eigen::Vector3d Ab = constants_.axes_B * b;
-      const Eigen::Vector3d m = G * b + chain.OffsetMg(s.t_s);
+      const Eigen::Vector3d m = G * b + (chain.BiasMg(s.t_s) + model_.line_mG(i));
       const double tau = s.t_s - constants_.bias_t_ref_s;
       for (int j = 0; j < 3; ++j) {
         const VendorCurve& curve = (*constants_.curves)[static_cast<size_t>(j)];

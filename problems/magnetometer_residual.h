@@ -160,11 +160,20 @@ class MagnetometerChain {
   /// The field-independent part at t [s]: bias polynomial + motor line [mG].
   Vec3 OffsetMg(const T& t_s) const { return BiasDriftMg(drift_, t_s) + MotorInterferenceMg(line_, t_s); }
 
+  /// The bias polynomial at t [s] [mG].
+  Vec3 BiasMg(const T& t_s) const { return BiasDriftMg(drift_, t_s); }
+
   /// Predicted minus measured output of sample s for the body field field_B_mG [mG]: 3 values.
   template <MagnetometerOutput kOutput>
   void Error(const MagnetometerResidualSample& s, const Vec3& field_B_mG, T* error) const {
+    ErrorWithLine<kOutput>(s, field_B_mG, MotorInterferenceMg(line_, T(s.t_s)), error);
+  }
+  /// The same with the motor line's value at s.t_s given (line_mG [mG]: a motor block held
+  /// constant, evaluated once per sample).
+  template <MagnetometerOutput kOutput>
+  void ErrorWithLine(const MagnetometerResidualSample& s, const Vec3& field_B_mG, const Vec3& line_mG, T* error) const {
     const T t_s(s.t_s);
-    const Vec3 m_mG = gain_axes_ * field_B_mG + BiasDriftMg(drift_, t_s) + MotorInterferenceMg(line_, t_s);
+    const Vec3 m_mG = gain_axes_ * field_B_mG + BiasDriftMg(drift_, t_s) + line_mG;
     for (int j = 0; j < 3; ++j) {
       if constexpr (kOutput == MagnetometerOutput::kVolts) {
         const VendorCurve& curve = (*constants_.curves)[static_cast<std::size_t>(j)];
