@@ -256,9 +256,10 @@ class Stage {
   }
 
   // joins (optional): each join's index and residual block; mags (optional): each interval's
-  // magnetometer block and its index, with a row per sample and axis (for the clusters of the
-  // covariance); without, the magnetometer blocks are the samples' normal equations
-  // (DynamicMagnetometerCost::Rows::kCompressed) where that is fewer rows.
+  // magnetometer block and its index. The magnetometer blocks are the samples' normal equations
+  // (DynamicMagnetometerCost::Rows::kCompressed) where that is fewer rows: with mags (the
+  // covariance), one group per cluster of covariance_cluster_s (DynamicMagnetometerCost::GroupRows
+  // gives each cluster's rows), else one per interval.
   void Build(const Scope& sc, ceres::Problem* p,
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* joins = nullptr,
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* mags = nullptr) {
@@ -301,10 +302,16 @@ class Stage {
             o_.interval_loss_factor > 0.0
                 ? new ceres::CauchyLoss(std::sqrt(o_.interval_loss_factor * 3.0 * static_cast<double>(samples.size())))
                 : nullptr;
-        const Rows rows =
-            !mags && 3 * samples.size() > 2 * DynamicMagnetometerCost::kCompressedRows ? Rows::kCompressed : Rows::kSamples;
-        const ceres::ResidualBlockId id =
-            p->AddResidualBlock(new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor, rows), loss,
+        std::vector<size_t> groups;
+        if (mags && o_.covariance_cluster_s > 0.0) {
+          for (size_t k = 1; k <= samples.size(); ++k)
+            if (k == samples.size() || ClusterOf(v, samples[k].t_s) != ClusterOf(v, samples[k - 1].t_s))
+              groups.push_back(k);
+        }
+        const Rows rows = mags || 3 * samples.size() > 2 * DynamicMagnetometerCost::kCompressedRows ? Rows::kCompressed
+                                                                                                     : Rows::kSamples;
+        const ceres::ResidualBlockId id = p->AddResidualBlock(
+            new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor, rows, std::move(groups)), loss,
                                 nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(),
                                 wobble_.data());
         if (mags) mags->emplace_back(i, id);
@@ -367,6 +374,11 @@ class Stage {
            {cal_.bias.data(), cal_.induced.data(), cal_.clock.data(), cal_.lunar_mu.data(), wobble_.data()})
         if (p->HasParameterBlock(b)) p->SetParameterBlockConstant(b);
     }
+  }
+
+  // The covariance's cluster of a sample at t [s] within interval v.
+  long ClusterOf(const Interval& v, double t) const {
+    return static_cast<long>(std::floor((t - v.t0) / o_.covariance_cluster_s));
   }
 
   using AeroVector = Eigen::Matrix<double, kSpinAeroSize, 1>;
@@ -995,20 +1007,13 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   if (o.covariance_cluster_s > 0.0) {
     RobustRows rows;
     for (const auto& [i, id] : join_blocks) rows.exact.emplace_back(id, kSpinDefectAttitudeRows);
-    int cluster = -1;
+    int cluster = 0;
     for (const auto& [i, id] : mag_blocks) {
       rows.clustered.push_back(id);
-      const Interval& v = st.iv_[i];
-      long last = -1;
-      for (size_t j = v.mag_begin; j < v.mag_end; ++j) {  // the block's samples (Build, stride 1)
-        if (!(data.mag[j].s.weight > 0.0)) continue;
-        const long b = static_cast<long>(std::floor((data.mag[j].s.t_s - v.t0) / o.covariance_cluster_s));
-        if (b != last) {
-          ++cluster;
-          last = b;
-        }
-        rows.cluster_of_row.insert(rows.cluster_of_row.end(), 3, cluster);
-      }
+      // The block's groups are its clusters (Build).
+      const auto* cost = dynamic_cast<const DynamicMagnetometerCost*>(final_problem.GetCostFunctionForResidualBlock(id));
+      if (!cost) throw ComputationError("joint estimator (dynamic): a magnetometer block of another kind");
+      for (int group_rows : cost->GroupRows()) rows.cluster_of_row.insert(rows.cluster_of_row.end(), group_rows, cluster++);
     }
     std::vector<std::vector<int>> sets(n + 1);
     for (size_t i = 0; i < n; ++i) sets[i] = attitude_columns(i);

@@ -338,9 +338,12 @@ class DynamicMagnetometerResidual {
 /// which sees only those) are the samples' to rounding, for any linear solver: |J d + r|^2 =
 /// |R d + r~|^2 + e^2. Without Jacobians the residuals are [0, ..., 0, |r|]. The samples' rows,
 /// 20x as many on a 2 s interval of 110 samples/s, had been most of the solver's linear algebra
-/// and memory. Only for solvers: the rows are not the samples' (their RMS, clusters or plots
-/// need Rows::kSamples). R from a pivoted Cholesky factor of J^T J scaled to unit diagonal, ended
-/// at pivots below 1e-13 of the first (rounding).
+/// and memory. The rows are not the samples': their RMS or plots need Rows::kSamples. With
+/// `groups` (each group's end, a sample index), each group of samples is compressed on its own
+/// (a group of at most 11 samples keeps its samples' rows), so that sums over a group's rows
+/// (a cluster-robust covariance's scores J_g^T r_g) are the samples' too. R from a pivoted
+/// Cholesky factor of J^T J scaled to unit diagonal, ended at pivots below 1e-13 of the first
+/// (rounding).
 class DynamicMagnetometerCost final : public ceres::CostFunction {
  public:
   enum class Rows { kSamples, kCompressed };
@@ -350,23 +353,42 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   /// As DynamicMagnetometerResidual; throws InputError when a dither amplitude is set.
   DynamicMagnetometerCost(std::shared_ptr<const SpinGrid> grid, std::vector<MagnetometerResidualSample> samples,
                           const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor,
-                          Rows rows = Rows::kSamples)
+                          Rows rows = Rows::kSamples, std::vector<size_t> groups = {})
       : DynamicMagnetometerCost(std::make_shared<SpinTrackCache>(std::move(grid)), std::move(samples), constants,
-                                motor, rows) {}
+                                motor, rows, std::move(groups)) {}
   /// The interval's motion from a cache shared with its other costs.
   DynamicMagnetometerCost(std::shared_ptr<const SpinTrackCache> cache, std::vector<MagnetometerResidualSample> samples,
                           const MagnetometerChainConstants& constants, const std::array<double, kMotorSize>& motor,
-                          Rows rows = Rows::kSamples)
+                          Rows rows = Rows::kSamples, std::vector<size_t> groups = {})
       : model_(cache ? cache->grid() : nullptr, std::move(samples), constants, motor), cache_(std::move(cache)),
         constants_(constants), motor_(motor), compressed_(rows == Rows::kCompressed) {
     if (constants.dither_amplitude_mG.maxCoeff() > 0.0)
       throw InputError("dynamic magnetometer cost: tabulate the dithered curve (VendorCurve::Dithered)");
-    set_num_residuals(compressed_ ? kCompressedRows : model_.NumResiduals());
+    const size_t m = model_.samples().size();
+    if (groups.empty()) groups.push_back(m);
+    if (!compressed_) groups.assign(1, m);
+    size_t begin = 0;
+    int rows_so_far = 0;
+    for (size_t end : groups) {
+      if (end <= begin || end > m) throw InputError("dynamic magnetometer cost: groups must end in ascending sample order");
+      const int sample_rows = 3 * static_cast<int>(end - begin);
+      groups_.push_back({begin, end, rows_so_far, compressed_ && sample_rows > kCompressedRows});
+      rows_so_far += groups_.back().compressed ? kCompressedRows : sample_rows;
+      begin = end;
+    }
+    if (begin != m) throw InputError("dynamic magnetometer cost: the last group must end at the last sample");
+    set_num_residuals(rows_so_far);
     *mutable_parameter_block_sizes() = {kSpinNodeQSize, kSpinNodeRateSize, kSpinAeroSize, kBiasSize, kInducedSize,
                                         kSpinWobbleSize};
   }
 
   bool compressed() const { return compressed_; }
+  /// The rows of each group (one group without `groups`), in order.
+  std::vector<int> GroupRows() const {
+    std::vector<int> out;
+    for (const Group& g : groups_) out.push_back(g.compressed ? kCompressedRows : 3 * static_cast<int>(g.end - g.begin));
+    return out;
+  }
 
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     // A track that left the finite numbers is an evaluation Ceres cannot use (false: it shortens
@@ -377,8 +399,17 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     if (jacobians == nullptr) {
       std::vector<double> r(static_cast<size_t>(model_.NumResiduals()));
       if (!model_.Residuals(*double_track, p[3], p[4], p[5], r.data())) return false;
-      std::fill(residuals, residuals + kCompressedRows, 0.0);
-      residuals[kColumns] = Eigen::Map<const Eigen::VectorXd>(r.data(), static_cast<Eigen::Index>(r.size())).norm();
+      for (const Group& g : groups_) {
+        const double* first = r.data() + 3 * g.begin;
+        const Eigen::Index count = 3 * static_cast<Eigen::Index>(g.end - g.begin);
+        double* out = residuals + g.row0;
+        if (!g.compressed) {
+          std::copy(first, first + count, out);
+          continue;
+        }
+        std::fill(out, out + kCompressedRows, 0.0);
+        out[kColumns] = Eigen::Map<const Eigen::VectorXd>(first, count).norm();
+      }
       return true;
     }
     const std::shared_ptr<const SpinTrackTangents> tangents = cache_->Tangents(p[0], p[1], p[2]);
@@ -389,17 +420,29 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       std::fill(jacobians[b], jacobians[b] + n * parameter_block_sizes()[static_cast<size_t>(b)], 0.0);
     }
     const bool wobble_columns = jacobians[5] != nullptr;
-    if (!compressed_) {
-      ForEachRow(*double_track, *tangents, p, wobble_columns, [&](size_t row, int j, double r, const RowVector& u) {
-        residuals[row] = r;
-        ScatterRow(j, u, row, jacobians);
-      });
-      return true;
+    for (const Group& g : groups_) {
+      if (g.compressed) {
+        if (!Compress(*double_track, *tangents, p, g, jacobians, residuals)) return false;
+        continue;
+      }
+      const size_t shift = static_cast<size_t>(g.row0) - 3 * g.begin;  // sample rows to the block's
+      ForEachRow(*double_track, *tangents, p, wobble_columns, g.begin, g.end,
+                 [&](size_t row, int j, double r, const RowVector& u) {
+                   residuals[row + shift] = r;
+                   ScatterRow(j, u, row + shift, jacobians);
+                 });
     }
-    return Compress(*double_track, *tangents, p, jacobians, residuals);
+    return true;
   }
 
  private:
+  // Samples [begin, end) from the block's row row0, compressed or the samples' rows.
+  struct Group {
+    size_t begin = 0, end = 0;
+    int row0 = 0;
+    bool compressed = false;
+  };
+
   // One row's Jacobian in a channel's own columns: the motion's kSpinNodeSlots, then the
   // channel's bias c0, c1, c2, its row of the induced matrix, the wobble.
   static constexpr int kRowEntries = kSpinNodeSlots + 3 + 3 + kSpinWobbleSize;
@@ -442,14 +485,14 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   // entries are computed (else 0).
   template <typename F>
   void ForEachRow(const SpinTrack<double>& track, const SpinTrackTangents& tangents, double const* const* p,
-                  bool wobble_columns, F&& f) const {
+                  bool wobble_columns, size_t begin, size_t end, F&& f) const {
     const double t0 = track.grid().t0_s;
     const MagnetometerChain<double> chain(constants_, p[3], p[4], motor_.data());
     const Eigen::Matrix3d& G = chain.gain_axes();
     const bool wobbled = wobble_columns || p[5][0] != 0.0 || p[5][1] != 0.0;
     const std::vector<MagnetometerResidualSample>& samples = model_.samples();
     RowVector u;
-    for (size_t i = 0; i < samples.size(); ++i) {
+    for (size_t i = begin; i < end; ++i) {
       const MagnetometerResidualSample& s = samples[i];
       if (s.weight == 0.0) {
         u.setZero();
@@ -490,11 +533,11 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     }
   }
 
-  // Rows::kCompressed with Jacobians (the class comment).
+  // Group g's rows with Jacobians (the class comment).
   bool Compress(const SpinTrack<double>& track, const SpinTrackTangents& tangents, double const* const* p,
-                double** jacobians, double* residuals) const {
+                const Group& group, double** jacobians, double* residuals) const {
     // Per channel, the rows' entries stacked, then their normal matrix (symmetric rank updates).
-    const Eigen::Index m = static_cast<Eigen::Index>(model_.samples().size());
+    const Eigen::Index m = static_cast<Eigen::Index>(group.end - group.begin);
     std::array<Eigen::Matrix<double, Eigen::Dynamic, kRowEntries>, 3> U;
     std::array<Eigen::VectorXd, 3> rj;
     for (int j = 0; j < 3; ++j) {
@@ -502,8 +545,9 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       rj[static_cast<size_t>(j)].resize(m);
     }
     double r2 = 0.0;
-    ForEachRow(track, tangents, p, jacobians[5] != nullptr, [&](size_t row, int j, double r, const RowVector& u) {
-      const Eigen::Index i = static_cast<Eigen::Index>(row / 3);
+    ForEachRow(track, tangents, p, jacobians[5] != nullptr, group.begin, group.end,
+               [&](size_t row, int j, double r, const RowVector& u) {
+      const Eigen::Index i = static_cast<Eigen::Index>(row / 3 - group.begin);
       U[static_cast<size_t>(j)].row(i) = u.transpose();
       rj[static_cast<size_t>(j)](i) = r;
       r2 += r * r;
@@ -578,13 +622,15 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     // Unscaled: R = R_s diag(scale).
     Square R = Rs;
     for (int a = 0; a < na; ++a) R.col(a) *= scale(a);
-    std::fill(residuals, residuals + kCompressedRows, 0.0);
-    for (int k = 0; k < na; ++k) residuals[k] = rt(k);
-    residuals[kColumns] = std::sqrt(std::max(r2 - rt.squaredNorm(), 0.0));
+    double* out = residuals + group.row0;
+    std::fill(out, out + kCompressedRows, 0.0);
+    for (int k = 0; k < na; ++k) out[k] = rt(k);
+    out[kColumns] = std::sqrt(std::max(r2 - rt.squaredNorm(), 0.0));
     for (int a = 0; a < na; ++a) {
       const int c = active[static_cast<size_t>(a)], b = BlockOf(c);
       const size_t size = static_cast<size_t>(parameter_block_sizes()[static_cast<size_t>(b)]);
-      for (int k = 0; k < na; ++k) jacobians[b][static_cast<size_t>(k) * size + static_cast<size_t>(c - kBlockStart[b])] = R(k, a);
+      for (int k = 0; k < na; ++k)
+        jacobians[b][static_cast<size_t>(group.row0 + k) * size + static_cast<size_t>(c - kBlockStart[b])] = R(k, a);
     }
     return true;
   }
@@ -594,6 +640,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   MagnetometerChainConstants constants_;
   std::array<double, kMotorSize> motor_;
   bool compressed_ = false;
+  std::vector<Group> groups_;
   static constexpr double kRankTolerance = 1e-13;
 };
 

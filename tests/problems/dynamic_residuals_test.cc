@@ -247,6 +247,77 @@ TEST(DynamicMagnetometer, CompressedRowsGiveTheSamplesNormalEquations) {
   }
 }
 
+TEST(DynamicMagnetometer, CompressedGroupsKeepEachGroupsSums) {
+  // Groups of 40, 5 (its own rows: 15 < 34), 55 and 50 samples: each group's J_g^T J_g and
+  // J_g^T r_g from its rows equal the samples'.
+  Fixture su;
+  using Rows = DynamicMagnetometerCost::Rows;
+  const std::vector<size_t> ends = {40, 45, 100, 150};
+  ASSERT_EQ(su.samples.size(), 150u);
+  const DynamicMagnetometerCost grouped(su.grid, su.samples, su.constants, su.cal.motor, Rows::kCompressed, ends);
+  const int C = DynamicMagnetometerCost::kCompressedRows;
+  EXPECT_EQ(grouped.GroupRows(), (std::vector<int>{C, 15, C, C}));
+  EXPECT_EQ(grouped.num_residuals(), 3 * C + 15);
+  std::array<double, kSpinNodeRateSize> rate = su.rate;
+  rate[1] += 0.01;
+  const double* p[6] = {su.q.data(), rate.data(), su.aero.data(), su.cal.bias.data(), su.cal.induced.data(),
+                        su.wobble.data()};
+  size_t begin = 0;
+  int row0 = 0;
+  const std::vector<int> group_rows = grouped.GroupRows();
+  for (size_t g = 0; g < ends.size(); ++g) {
+    const std::vector<MagnetometerResidualSample> part(su.samples.begin() + static_cast<long>(begin),
+                                                       su.samples.begin() + static_cast<long>(ends[g]));
+    const DynamicMagnetometerCost alone(su.grid, part, su.constants, su.cal.motor, Rows::kSamples);
+    const Normal a = NormalOf(alone, p, {});
+    // The grouped cost's rows [row0, row0 + rows of g).
+    const int n = grouped.num_residuals();
+    std::vector<std::vector<double>> jac(6);
+    std::vector<double*> ptr(6);
+    int cols = 0;
+    for (int b = 0; b < 6; ++b) {
+      jac[b].assign(static_cast<size_t>(n * grouped.parameter_block_sizes()[b]), 0.0);
+      ptr[b] = jac[b].data();
+      cols += grouped.parameter_block_sizes()[b];
+    }
+    std::vector<double> r(static_cast<size_t>(n)), r0(static_cast<size_t>(n));
+    ASSERT_TRUE(grouped.Evaluate(p, r.data(), ptr.data()));
+    ASSERT_TRUE(grouped.Evaluate(p, r0.data(), nullptr));
+    const int m = group_rows[g];
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, cols);
+    Eigen::VectorXd rv(m), rv0(m);
+    for (int i = 0; i < m; ++i) {
+      rv(i) = r[static_cast<size_t>(row0 + i)];
+      rv0(i) = r0[static_cast<size_t>(row0 + i)];
+      int c0 = 0;
+      for (int b = 0; b < 6; ++b) {
+        const int size = grouped.parameter_block_sizes()[b];
+        for (int c = 0; c < size; ++c) J(i, c0 + c) = jac[b][static_cast<size_t>((row0 + i) * size + c)];
+        c0 += size;
+      }
+    }
+    const Eigen::MatrixXd A = J.transpose() * J;
+    const Eigen::VectorXd gv = J.transpose() * rv;
+    const Eigen::VectorXd d = a.A.diagonal().cwiseMax(1e-300).cwiseSqrt();
+    double worst_A = 0.0, worst_g = 0.0;
+    for (int i = 0; i < A.rows(); ++i) {
+      worst_g = std::max(worst_g, std::abs(a.g(i) - gv(i)) / (d(i) * std::sqrt(a.r2)));
+      for (int j = 0; j < A.cols(); ++j) worst_A = std::max(worst_A, std::abs(a.A(i, j) - A(i, j)) / (d(i) * d(j)));
+    }
+    EXPECT_GT(a.r2, 10.0);
+    EXPECT_NEAR(rv.squaredNorm(), a.r2, 1e-10 * a.r2) << "group " << g;
+    EXPECT_NEAR(rv0.squaredNorm(), a.r2, 1e-10 * a.r2) << "group " << g;
+    EXPECT_LT(worst_A, 1e-12) << "group " << g;
+    EXPECT_LT(worst_g, 1e-9) << "group " << g;
+    begin = ends[g];
+    row0 += m;
+  }
+  EXPECT_THROW(DynamicMagnetometerCost(su.grid, su.samples, su.constants, su.cal.motor, Rows::kCompressed, {40, 40, 150}),
+               InputError);
+  EXPECT_THROW(DynamicMagnetometerCost(su.grid, su.samples, su.constants, su.cal.motor, Rows::kCompressed, {40, 100}),
+               InputError);
+}
+
 TEST(DynamicMagnetometer, CompressedRowsSolveToTheSamplesSolution) {
   // One interval's node from a perturbed start, under a Cauchy loss on the block, both ways.
   Fixture su;
