@@ -558,12 +558,12 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
       Eigen::Matrix<double, kRowEntries, kRowEntries> Aj = Eigen::Matrix<double, kRowEntries, kRowEntries>::Zero();
       Aj.selfadjointView<Eigen::Lower>().rankUpdate(U[static_cast<size_t>(j)].transpose());
       const Eigen::Matrix<double, kRowEntries, 1> gj = U[static_cast<size_t>(j)].transpose() * rj[static_cast<size_t>(j)];
-      for (int a = 0; a < kRowEntries; ++a) {
-        g(ColumnOf(j, a)) += gj(a);
-        for (int b = 0; b <= a; ++b) {
-          const int ca = ColumnOf(j, a), cb = ColumnOf(j, b);
-          A(std::max(ca, cb), std::min(ca, cb)) += Aj(a, b);
-        }
+      // (ColumnOf ascends with the entry: the lower triangle goes to A's lower triangle.)
+      int col[kRowEntries];
+      for (int a = 0; a < kRowEntries; ++a) col[a] = ColumnOf(j, a);
+      for (int b = 0; b < kRowEntries; ++b) {
+        g(col[b]) += gj(b);
+        for (int a = b; a < kRowEntries; ++a) A(col[a], col[b]) += Aj(a, b);
       }
     }
     // The columns of the blocks asked for.
@@ -574,15 +574,16 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kColumns, kColumns>;
     using Vector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kColumns, 1>;
     Square S(na, na);
-    Vector scale(na), gs(na);
+    Vector scale(na), inv_scale(na), gs(na);
     for (int a = 0; a < na; ++a) {
       const double d = A(active[static_cast<size_t>(a)], active[static_cast<size_t>(a)]);
       scale(a) = d > 0.0 ? std::sqrt(d) : 1.0;
+      inv_scale(a) = 1.0 / scale(a);
     }
-    for (int a = 0; a < na; ++a) {
-      gs(a) = g(active[static_cast<size_t>(a)]) / scale(a);
-      for (int b = 0; b <= a; ++b)
-        S(a, b) = S(b, a) = A(active[static_cast<size_t>(a)], active[static_cast<size_t>(b)]) / (scale(a) * scale(b));
+    for (int b = 0; b < na; ++b) {
+      gs(b) = g(active[static_cast<size_t>(b)]) * inv_scale(b);
+      for (int a = b; a < na; ++a)
+        S(a, b) = S(b, a) = A(active[static_cast<size_t>(a)], active[static_cast<size_t>(b)]) * (inv_scale(a) * inv_scale(b));
     }
     // Pivoted Cholesky of S, the largest remaining diagonal first, ended where it falls below
     // kRankTolerance of the first (the rest of the Schur complement, whose entries are at most its
