@@ -69,7 +69,7 @@ SolutionAttitudeRow AttitudeRowWithAxisCovariance(double t_s, const Eigen::Matri
 }
 
 void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Matrix3d(double)>& rotation_at,
-                             const CalibrationBlocks& cal, bool use_lunar_angles, JointSolution* sol) {
+                             const CalibrationBlocks& cal, const JointOptions& o, JointSolution* sol) {
   double s2 = 0.0, a2 = 0.0;
   size_t na = 0;
   for (const Readout& r : data.readouts) {
@@ -82,8 +82,8 @@ void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Mat
       ++na;
     }
   }
-  sol->readouts_used = data.readouts.size();
-  sol->angles_used = na + (use_lunar_angles ? data.angles.size() : 0);
+  sol->readouts_used = o.use_readout_times ? data.readouts.size() : 0;
+  sol->angles_used = (o.use_sensor_angles ? na : 0) + (o.use_lunar_angles ? data.angles.size() : 0);
   sol->readout_rms_deg = data.readouts.empty() ? NAN : RadToDeg(std::sqrt(s2 / data.readouts.size()));
   sol->angle_rms_deg = na == 0 ? NAN : RadToDeg(std::sqrt(a2 / na));
 }

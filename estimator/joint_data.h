@@ -111,11 +111,11 @@ inline bool LeavesDataUnexplained(const Eigen::Vector3d& rms_v, const Eigen::Vec
   return !(rms_v.norm() <= kFailedFitSignalFraction * signal_rms_v.norm());
 }
 
-/// Fills sol's lunar residual statistics (readout out-of-plane RMS, direct-angle RMS, counts) for
-/// the attitude rotation_at(t) [R_NED_B at magnetometer time t] and the calibration's clock and
-/// lunar azimuth.
+/// Fills sol's lunar residual statistics (readout out-of-plane RMS, direct-angle RMS, over every
+/// readout and direct angle; the counts of those the fit used, o's use_* flags) for the attitude
+/// rotation_at(t) [R_NED_B at magnetometer time t] and the calibration's clock and lunar azimuth.
 void LunarResidualStatistics(const FitData& data, const std::function<Eigen::Matrix3d(double)>& rotation_at,
-                             const CalibrationBlocks& cal, bool use_lunar_angles, JointSolution* sol);
+                             const CalibrationBlocks& cal, const JointOptions& o, JointSolution* sol);
 
 /// How a solve starts and stops beyond Ceres's tolerances (RunJointSolver).
 struct JointSolverControl {

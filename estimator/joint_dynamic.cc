@@ -1175,7 +1175,7 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
   stage.Mark("attitude");
   // ---- Lunar residual statistics. ----
   LunarResidualStatistics(
-      data, [&](double t) { return st.Track(st.IntervalAt(t)).RotationAt(t); }, st.cal_, o.use_lunar_angles, sol);
+      data, [&](double t) { return st.Track(st.IntervalAt(t)).RotationAt(t); }, st.cal_, o, sol);
   stage.Mark("lunar_statistics");
 }
 

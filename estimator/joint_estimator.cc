@@ -364,7 +364,10 @@ int EffectiveLowpassHalfTaps(const JointOptions& o, double sample_rate_hz) {
 namespace {
 
 // fit_failed also where the lunar readouts misfit: their out-of-plane RMS above 1.5x the nominal
-// (readout_timing_sigma_s x the axial rate, the median over the pieces). The flights followed
+// (readout_timing_sigma_s x the axial rate, the median over the pieces), where the fit used them
+// (readouts_used: without the readout times the clock offset is the photometer angles' and its
+// prior's, ~1 ms, and the readouts are only a check: clean seed 11 with the photometer angles
+// alone, 0.003 deg, its clock 2.3 ms off, had been flagged for readouts 5.1 deg out of plane). The flights followed
 // give 0.45-0.5x (0.67-1.40 deg at spin periods of 0.25-0.12 s); the 51-90 s window, whose
 // magnetometer residuals the fallback brought to 0.3% of the data's spread with the attitude
 // 3.4 deg off (the magnetometer does not see a rotation about the field), 1.9x.
@@ -1011,7 +1014,7 @@ JointSolution SolveJoint(const FlightBundle& bundle, const JointOptions& o) {
   // ---- Lunar residual statistics. ----
   joint_detail::LunarResidualStatistics(
       data, [&](double t) { return RotationNedFromBody(PieceConing(best.pieces[PieceAt(best.pieces, t)]), t); },
-      best.cal, o.use_lunar_angles, &sol);
+      best.cal, o, &sol);
   FlagReadoutMisfit(o, &sol);
   sol.seconds_total = Seconds(t_start, Clock::now());
   return sol;
@@ -1196,13 +1199,16 @@ std::string JointSolutionText(const JointSolution& s) {
     }
     out << buf;
   }
+  char readouts[64] = "";
+  if (s.readouts_used == 0) std::snprintf(readouts, sizeof readouts, "not fitted");
+  else std::snprintf(readouts, sizeof readouts, "%zu", s.readouts_used);
   char angles[64] = "no lunar angles";
   if (std::isfinite(s.angle_rms_deg)) std::snprintf(angles, sizeof angles, "angles %.2f deg", s.angle_rms_deg);
   std::snprintf(buf, sizeof buf,
                 "  residuals: magnetometer %.4f %.4f %.4f V (%zu samples, %zu rejected, %zu raw spikes "
-                "removed), readouts %.3f deg out of plane (%zu), %s\n",
+                "removed), readouts %.3f deg out of plane (%s), %s\n",
                 s.magnetometer_rms_v(0), s.magnetometer_rms_v(1), s.magnetometer_rms_v(2),
-                s.magnetometer_used, s.magnetometer_rejected, s.magnetometer_spikes, s.readout_rms_deg, s.readouts_used,
+                s.magnetometer_used, s.magnetometer_rejected, s.magnetometer_spikes, s.readout_rms_deg, readouts,
                 angles);
   out << buf;
   std::snprintf(buf, sizeof buf, "  observability: rank %d of %d, condition %.3g\n",

@@ -229,6 +229,7 @@ struct JointSolution {
   bool fit_failed = false;
   double readout_rms_deg = 0.0;        ///< RMS out-of-plane angle at readouts [deg]
   double angle_rms_deg = 0.0;          ///< RMS lunar angle residual [deg]
+  /// Counts of the data the fit used (the readouts and direct angles only with their use_* flags).
   size_t magnetometer_used = 0, magnetometer_rejected = 0, readouts_used = 0, angles_used = 0;
   size_t magnetometer_spikes = 0;  ///< spikes taken out of the raw magnetometer channels
   /// The dynamic model (JointOptions::dynamics): node times [s] and the torque model a0..a3

@@ -471,6 +471,22 @@ TEST(JointEstimator, AWindowWhoseAnchorIsNotTorqueFreeIsAFailedFitNotAnAttitude)
   }
 }
 
+TEST(JointEstimator, ReadoutsTheFitDoesNotUseAreNotJudged) {
+  // The photometer-derived angles alone (bench/accuracy.py --variant photometer_only), clean seed
+  // 11: 0.003 deg, but the clock offset, which only the readouts pin to their timing sigma, 2.3 ms
+  // (2.4 sigma) off, so the unused readouts lie 5.1 deg out of plane; the readout check had made
+  // that a failed fit (exit 1).
+  const SimulationResult sim = SimulateFile(std::string(SPINAXIS_SOURCE_DIR) + "/configs/sim/a09_209_1.yaml", 11);
+  JointOptions o;
+  o.use_readout_times = false;
+  o.use_sensor_angles = false;
+  const JointSolution sol = SolveJoint(sim.bundle, o);
+  EXPECT_EQ(sol.readouts_used, 0u);
+  EXPECT_TRUE(std::isfinite(sol.readout_rms_deg));  // still reported, as a check
+  EXPECT_FALSE(sol.fit_failed);
+  ExpectFollowedAndHonest(sim, sol);
+}
+
 // configs/sim/a09_209_1_mismatch.yaml seed 1: a layered atmosphere (and 0.8% inertia asymmetry)
 // the torque model's form does not follow. Measured on the whole window: with the nodes' log
 // torque offsets 0.030 deg (err/sigma 1.08), the offsets about +2.4 on ascent and descent (with
