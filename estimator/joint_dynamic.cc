@@ -267,14 +267,15 @@ class Stage {
     const size_t n = nodes_.size();
     std::vector<char> present(n, 0);
     // One track cache per interval, shared by its magnetometer, lunar and defect costs. Their
-    // Jacobians from a coarser integration (dynamic_jacobian_step_factor) in the subset solves;
-    // exact on all samples, the last solve and the covariance (with the coarse ones there, seed 1's
-    // all-sample solve took 5 iterations instead of 4: on all samples the per-sample work, not
-    // the integration, is most of a Jacobian).
+    // Jacobians from a coarser integration (dynamic_jacobian_step_factor) in every solve, exact
+    // in the covariance. (Exact in the all-sample solve until session 15, when it had taken 5
+    // iterations with the coarse ones instead of 4; since the compressed rows and the extrapolated
+    // stop it takes 3 either way, 0.11 -> 0.09 s on seed 1, the mismatch and damping benches
+    // 0.0292 -> 0.0290 and 0.0109 -> 0.0107 deg, the others the same to 3 digits.)
     // The caches outlive the problem (track_caches_): the next problem's first evaluation, at the
     // point the last one ended (a solve, then the noise estimation's covariance, the next solve,
     // the final covariance), finds its tracks integrated.
-    const int jacobian_factor = sc.stride == 1 ? 1 : o_.dynamic_jacobian_step_factor;
+    const int jacobian_factor = mags ? 1 : o_.dynamic_jacobian_step_factor;
     if (track_caches_.size() != n) track_caches_.assign(n, {});
     auto cache = [&](size_t i) {
       std::shared_ptr<SpinTrackCache>& c = track_caches_[i][jacobian_factor == 1 ? 0 : 1];
