@@ -682,49 +682,75 @@ class Stage {
   // plus p(t) - sum_k h_k p(t + k dt), p the prediction at the current blocks on the raw grid
   // (held between solves: it moves with the harmonics' small amplitudes only). Samples whose
   // filter support leaves the window or whose time is off the raw grid keep the low-passed
-  // value. Returns the number of samples corrected.
+  // value. Returns the number of samples corrected. One raw grid over the whole window where
+  // every interval's first used sample lies on it (the usual case: each raw point predicted once;
+  // per interval, the filter's margins had been predicted twice, ~30% more points, and the left
+  // margin's field held at the sample before the interval instead of interpolated), else one grid
+  // per interval, anchored on its first used sample.
   size_t LowpassPrediction() {
     const std::vector<double>& h = data_.lowpass_kernel;
     const double dt = data_.raw_dt_s;
     if (h.size() < 3 || h.size() % 2 == 0 || !(dt > 0.0)) return 0;
-    const int half = static_cast<int>(h.size() / 2);
-    size_t corrected = 0;
-    for (size_t i = 0; i < iv_.size(); ++i) {
-      const Interval& v = iv_[i];
-      size_t j0 = v.mag_begin;
-      while (j0 < v.mag_end && data_.mag[j0].s.weight == 0.0) ++j0;
+    const auto first_used = [&](size_t begin, size_t end) {
+      while (begin < end && data_.mag[begin].s.weight == 0.0) ++begin;
+      return begin;
+    };
+    const size_t j_all = first_used(iv_.front().mag_begin, iv_.back().mag_end);
+    if (j_all >= iv_.back().mag_end) return 0;
+    const double G0 = data_.mag[j_all].s.t_s;
+    bool on_one_grid = true;
+    for (const Interval& v : iv_) {
+      const size_t j0 = first_used(v.mag_begin, v.mag_end);
       if (j0 >= v.mag_end) continue;
-      // The raw grid of this interval, anchored on its first used sample.
-      const double g0 = data_.mag[j0].s.t_s;
-      const int k_lo = static_cast<int>(std::floor((v.t0 - g0) / dt)) - half;
-      const int k_hi = static_cast<int>(std::ceil((v.t1 - g0) / dt)) + half;
-      std::vector<double> ts;
-      std::vector<Eigen::Vector3d> field;
-      size_t s = v.mag_begin > 0 ? v.mag_begin - 1 : 0;  // field: linear between the samples
-      for (int k = k_lo; k <= k_hi; ++k) {
-        const double t = g0 + k * dt;
-        while (s + 1 < data_.mag.size() && data_.mag[s + 1].s.t_s <= t) ++s;
-        const MagnetometerResidualSample& a = data_.mag[s].s;
-        const MagnetometerResidualSample& b = data_.mag[std::min(s + 1, data_.mag.size() - 1)].s;
-        const double u = b.t_s > a.t_s ? std::clamp((t - a.t_s) / (b.t_s - a.t_s), 0.0, 1.0) : 0.0;
-        ts.push_back(t);
-        field.push_back(a.field_NED_mG + u * (b.field_NED_mG - a.field_NED_mG));
-      }
-      const std::vector<Eigen::Vector3d> p = Predict(ts, field);
-      for (size_t j = v.mag_begin; j < v.mag_end; ++j) {
-        FitSample& fs = data_.mag[j];
-        fs.s.measured = fs.lowpassed_V;
-        if (fs.s.weight == 0.0) continue;
-        const double u = (fs.s.t_s - g0) / dt;
-        const long kc = std::lround(u) - k_lo;
-        if (std::abs(u - std::round(u)) > 1e-3 || kc - half < 0 || kc + half >= static_cast<long>(p.size())) continue;
-        Eigen::Vector3d filtered = Eigen::Vector3d::Zero();
-        for (int k = -half; k <= half; ++k) filtered += h[static_cast<size_t>(k + half)] * p[static_cast<size_t>(kc + k)];
-        const Eigen::Vector3d correction = p[static_cast<size_t>(kc)] - filtered;
-        if (!correction.allFinite()) continue;
-        fs.s.measured += correction;
-        ++corrected;
-      }
+      const double u = (data_.mag[j0].s.t_s - G0) / dt;
+      on_one_grid = on_one_grid && std::abs(u - std::round(u)) <= 1e-3;
+    }
+    if (on_one_grid) return CorrectOnRawGrid(G0, iv_.front().t0, iv_.back().t1, iv_.front().mag_begin, iv_.back().mag_end);
+    size_t corrected = 0;
+    for (const Interval& v : iv_) {
+      const size_t j0 = first_used(v.mag_begin, v.mag_end);
+      if (j0 < v.mag_end) corrected += CorrectOnRawGrid(data_.mag[j0].s.t_s, v.t0, v.t1, v.mag_begin, v.mag_end);
+    }
+    return corrected;
+  }
+
+  // LowpassPrediction on the raw grid g0 + k dt covering [t0, t1] and the filter's half width,
+  // for the samples [j_begin, j_end).
+  size_t CorrectOnRawGrid(double g0, double t0, double t1, size_t j_begin, size_t j_end) {
+    const std::vector<double>& h = data_.lowpass_kernel;
+    const double dt = data_.raw_dt_s;
+    const int half = static_cast<int>(h.size() / 2);
+    const int k_lo = static_cast<int>(std::floor((t0 - g0) / dt)) - half;
+    const int k_hi = static_cast<int>(std::ceil((t1 - g0) / dt)) + half;
+    std::vector<double> ts;
+    std::vector<Eigen::Vector3d> field;
+    ts.reserve(static_cast<size_t>(k_hi - k_lo + 1));
+    field.reserve(ts.capacity());
+    size_t s = j_begin > 0 ? j_begin - 1 : 0;  // field: linear between the samples
+    for (int k = k_lo; k <= k_hi; ++k) {
+      const double t = g0 + k * dt;
+      while (s + 1 < data_.mag.size() && data_.mag[s + 1].s.t_s <= t) ++s;
+      const MagnetometerResidualSample& a = data_.mag[s].s;
+      const MagnetometerResidualSample& b = data_.mag[std::min(s + 1, data_.mag.size() - 1)].s;
+      const double u = b.t_s > a.t_s ? std::clamp((t - a.t_s) / (b.t_s - a.t_s), 0.0, 1.0) : 0.0;
+      ts.push_back(t);
+      field.push_back(a.field_NED_mG + u * (b.field_NED_mG - a.field_NED_mG));
+    }
+    const std::vector<Eigen::Vector3d> p = Predict(ts, field);
+    size_t corrected = 0;
+    for (size_t j = j_begin; j < j_end; ++j) {
+      FitSample& fs = data_.mag[j];
+      fs.s.measured = fs.lowpassed_V;
+      if (fs.s.weight == 0.0) continue;
+      const double u = (fs.s.t_s - g0) / dt;
+      const long kc = std::lround(u) - k_lo;
+      if (std::abs(u - std::round(u)) > 1e-3 || kc - half < 0 || kc + half >= static_cast<long>(p.size())) continue;
+      Eigen::Vector3d filtered = Eigen::Vector3d::Zero();
+      for (int k = -half; k <= half; ++k) filtered += h[static_cast<size_t>(k + half)] * p[static_cast<size_t>(kc + k)];
+      const Eigen::Vector3d correction = p[static_cast<size_t>(kc)] - filtered;
+      if (!correction.allFinite()) continue;
+      fs.s.measured += correction;
+      ++corrected;
     }
     return corrected;
   }
