@@ -21,7 +21,9 @@
 //      torque model held in the local solves and all active nodes solved every 5 steps
 //      (JointSolution::growth_fallback says why; fit_failed if that misfits too);
 //   4. everything free (nodes, torque model, calibration with its priors, clock, lunar azimuth)
-//      on the growth's samples, SPARSE_NORMAL_CHOLESKY, from the option's process noise, the log
+//      on the growth's samples, SPARSE_NORMAL_CHOLESKY (each interval's magnetometer block as its
+//      samples' normal equations: DynamicMagnetometerCost::Rows::kCompressed, in every solve
+//      and, per cluster, in the covariance), from the option's process noise, the log
 //      torque offsets free (with a prior about 0 where the torque matters, held where it does not:
 //      that fixes the level they share with a0); the h process noise and the offsets' random walk
 //      per join and the photometer angles' sigma estimated from the data by

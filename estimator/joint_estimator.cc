@@ -365,12 +365,13 @@ namespace {
 
 // fit_failed also where the lunar readouts misfit: their out-of-plane RMS above 1.5x the nominal
 // (readout_timing_sigma_s x the axial rate, the median over the pieces), where the fit used them
-// (readouts_used: without the readout times the clock offset is the photometer angles' and its
-// prior's, ~1 ms, and the readouts are only a check: clean seed 11 with the photometer angles
-// alone, 0.003 deg, its clock 2.3 ms off, had been flagged for readouts 5.1 deg out of plane). The flights followed
-// give 0.45-0.5x (0.67-1.40 deg at spin periods of 0.25-0.12 s); the 51-90 s window, whose
-// magnetometer residuals the fallback brought to 0.3% of the data's spread with the attitude
-// 3.4 deg off (the magnetometer does not see a rotation about the field), 1.9x.
+// (readouts_used). The flights followed give 0.45-0.5x (0.67-1.40 deg at spin periods of
+// 0.25-0.12 s); the 51-90 s window, whose magnetometer residuals the fallback brought to 0.3% of
+// the data's spread with the attitude 3.4 deg off (the magnetometer does not see a rotation about
+// the field), 1.9x. Without the readout times the clock offset is only the photometer angles' and
+// its prior's (~1 ms) and the readouts are a check, not a fit: clean seed 11 with the photometer
+// angles alone, 0.003 deg with its clock 2.3 ms off, had been flagged for readouts 5.1 deg out of
+// plane.
 void FlagReadoutMisfit(const JointOptions& o, JointSolution* sol) {
   if (sol->readouts_used < 10 || sol->pieces.empty() || !std::isfinite(sol->readout_rms_deg)) return;
   std::vector<double> rates;
