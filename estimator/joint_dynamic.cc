@@ -96,6 +96,11 @@ constexpr double kGrowthMinCostChange = 1.0;
 // deg apart (0.0036 at full convergence, 0.0058 at 1e-3).
 constexpr double kGlobalExtrapolatedChange = 1e-3;
 constexpr double kGrowthExtrapolatedChange = 1.0;
+// The noise passes' re-solves only start the next variance-component estimate, and the
+// all-sample solve after them converges at kGlobalExtrapolatedChange: they stop at 1e-2 (session
+// 15: seed 1's noise passes 0.177 -> 0.158 s, the all-sample solve as long; mismatch 0.0290 ->
+// 0.0291 deg, chi2 0.923 -> 0.922, the other benches and the adaptive-steps test the same).
+constexpr double kNoisePassExtrapolatedChange = 1e-2;
 // A dynamic solution whose magnetometer RMS on some axis is above this factor x the torque-free
 // anchor's has not followed the motion (SolveDynamicWindow): the clean, mismatch and damping
 // flights' are 0.9-1.1x.
@@ -392,7 +397,8 @@ class Stage {
 
   // One solve; when Ceres reports no usable solution, or one with an implausible node, the
   // blocks are put back as they were.
-  ceres::Solver::Summary Solve(const Scope& sc, int max_iterations) {
+  // extrapolated: the global solves' min_extrapolated_change (< 0: kGlobalExtrapolatedChange).
+  ceres::Solver::Summary Solve(const Scope& sc, int max_iterations, double extrapolated = -1.0) {
     const std::vector<Node> nodes = nodes_;
     const std::array<double, kSpinAeroSize> aero = aero_;
     const CalibrationBlocks cal = cal_;
@@ -405,7 +411,7 @@ class Stage {
     if (sc.cal_free) {
       control.initial_radius = kWarmStartRadius;
       control.min_cost_change = kGlobalMinCostChange;
-      control.min_extrapolated_change = kGlobalExtrapolatedChange;
+      control.min_extrapolated_change = extrapolated >= 0.0 ? extrapolated : kGlobalExtrapolatedChange;
     } else {
       control.min_cost_change = kGrowthMinCostChange;
       control.min_extrapolated_change = kGrowthExtrapolatedChange;
@@ -947,7 +953,7 @@ void SolveDynamicWindowWith(FitData data, const FlightConfig& config, const Traj
     const double change = std::max(st.EstimateAngleNoise(), st.EstimateProcessNoise(coarse));
     sol->noise_passes = pass + 1;
     if (!(change > std::log(1.2))) break;
-    st.Solve(coarse, o.max_iterations);
+    st.Solve(coarse, o.max_iterations, kNoisePassExtrapolatedChange);
   }
   sol->angle_sigma_scale = st.angle_sigma_scale_;
   stage.Mark("process_noise");
