@@ -102,12 +102,16 @@ struct EarlyStop final : ceres::IterationCallback {
     // spent 2-6 such steps at cost changes of 1e-5 on a cost of 5e4). Only while the trust region
     // is still within 1e-3 of its start (about 4 rejections in a row): a step shrunk by many
     // rejections predicts little because it is short, not because the solve is at its optimum.
+    // Or one whose model predicted a decrease below settled_prediction, whatever it found.
     const double predicted = it.relative_decrease != 0.0 ? it.cost_change / it.relative_decrease : INFINITY;
-    const bool settled = !it.step_is_successful && std::abs(it.cost_change) < c.min_cost_change &&
-                         std::abs(predicted) < c.min_cost_change &&
-                         it.trust_region_radius > 1e-3 * c.initial_radius;
-    const bool small = c.min_cost_change > 0.0 && it.iteration > 0 &&
-                       ((it.step_is_successful && it.cost_change < c.min_cost_change) || settled);
+    const bool near_start = it.trust_region_radius > 1e-3 * c.initial_radius;
+    const bool settled_small = !it.step_is_successful && near_start &&
+                               std::abs(it.cost_change) < c.min_cost_change && std::abs(predicted) < c.min_cost_change;
+    const bool settled_predicted = !it.step_is_successful && near_start && std::abs(predicted) < c.settled_prediction;
+    const bool settled = settled_small || settled_predicted;
+    const bool small = it.iteration > 0 &&
+                       ((c.min_cost_change > 0.0 && it.step_is_successful && it.cost_change < c.min_cost_change) ||
+                        settled);
     // An accepted step after which the next one, at the rate of the last two accepted ones
     // (linear convergence; faster convergence makes this an upper bound), would lower the cost by
     // less than min_extrapolated_change.
@@ -121,12 +125,14 @@ struct EarlyStop final : ceres::IterationCallback {
     if (small || extrapolated) {
       converged = true;
       by_extrapolation = !small;
+      by_prediction = small && settled_predicted && !settled_small;
     }
     return small || extrapolated || hopeless ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
   JointSolverControl c;
   bool converged = false;  // ended on a small cost change (not abandoned)
   bool by_extrapolation = false;  // ... by min_extrapolated_change
+  bool by_prediction = false;     // ... by settled_prediction
   double last_accepted_change = 0.0;
 };
 
@@ -149,7 +155,8 @@ ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iteration
   // for 5 iterations). The steps stay in the bounds without it (ParameterBlock::Plus clamps).
   so.max_num_line_search_step_size_iterations = 0;
   EarlyStop stop(control);
-  if (control.min_cost_change > 0.0 || control.min_extrapolated_change > 0.0 || control.abandon_after > 0)
+  if (control.min_cost_change > 0.0 || control.min_extrapolated_change > 0.0 || control.settled_prediction > 0.0 ||
+      control.abandon_after > 0)
     so.callbacks.push_back(&stop);
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
@@ -159,6 +166,9 @@ ceres::Solver::Summary RunJointSolver(ceres::Problem* problem, int max_iteration
     if (stop.by_extrapolation)
       std::snprintf(buf, sizeof buf, "Next cost change extrapolated below %g (JointSolverControl::min_extrapolated_change).",
                     control.min_extrapolated_change);
+    else if (stop.by_prediction)
+      std::snprintf(buf, sizeof buf, "A rejected step predicted a decrease below %g (JointSolverControl::settled_prediction).",
+                    control.settled_prediction);
     else
       std::snprintf(buf, sizeof buf, "Cost change below %g (JointSolverControl::min_cost_change).", control.min_cost_change);
     summary.message = buf;

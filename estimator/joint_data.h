@@ -138,6 +138,14 @@ struct JointSolverControl {
   /// below this (0: never): that step and the Jacobian at its end are not worth their time. Also
   /// reported as ceres::CONVERGENCE.
   double min_extrapolated_change = 0.0;
+  /// The solve ends at a rejected step whose linear model predicted a decrease below this (0:
+  /// never), while the trust region is within 1e-3 of its start (so that the step is the
+  /// Gauss-Newton one, and the prediction its Newton decrement): less than that is left to gain,
+  /// and the cost is rougher than the model at that level. The dynamic stage's all-sample solves,
+  /// on Jacobians from the coarser integration, ended 1/3 of the clean seeds with 3-4 rejected
+  /// steps predicting 5e-4 to 5e-3 and finding -1e-3 to -8e-3, each a whole-window cost
+  /// evaluation. Also reported as ceres::CONVERGENCE.
+  double settled_prediction = 0.0;
   /// The solve ends after `abandon_after` iterations (0: never) if its cost is still above
   /// abandon_cost: a hypothesis far worse than the best one so far (the anchor's branches).
   int abandon_after = 0;

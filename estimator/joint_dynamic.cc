@@ -101,6 +101,9 @@ constexpr double kGrowthExtrapolatedChange = 1.0;
 // 15: seed 1's noise passes 0.177 -> 0.158 s, the all-sample solve as long; mismatch 0.0290 ->
 // 0.0291 deg, chi2 0.923 -> 0.922, the other benches and the adaptive-steps test the same).
 constexpr double kNoisePassExtrapolatedChange = 1e-2;
+// The global solves also end at a rejected Gauss-Newton step that predicted less than this
+// (JointSolverControl::settled_prediction).
+constexpr double kGlobalSettledPrediction = 1e-2;
 // A dynamic solution whose magnetometer RMS on some axis is above this factor x the torque-free
 // anchor's has not followed the motion (SolveDynamicWindow): the clean, mismatch and damping
 // flights' are 0.9-1.1x.
@@ -412,6 +415,7 @@ class Stage {
       control.initial_radius = kWarmStartRadius;
       control.min_cost_change = kGlobalMinCostChange;
       control.min_extrapolated_change = extrapolated >= 0.0 ? extrapolated : kGlobalExtrapolatedChange;
+      control.settled_prediction = kGlobalSettledPrediction;
     } else {
       control.min_cost_change = kGrowthMinCostChange;
       control.min_extrapolated_change = kGrowthExtrapolatedChange;
