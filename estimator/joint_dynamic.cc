@@ -265,9 +265,9 @@ class Stage {
 
   // joins (optional): each join's index and residual block; mags (optional): each interval's
   // magnetometer block and its index. The magnetometer blocks are the samples' normal equations
-  // (DynamicMagnetometerCost::Rows::kCompressed) where that is fewer rows: with mags (the
-  // covariance), one group per cluster of covariance_cluster_s (DynamicMagnetometerCost::GroupRows
-  // gives each cluster's rows), else one per interval.
+  // (DynamicMagnetometerCost::Rows::kCompressed, which keeps a group of few samples' own rows):
+  // with mags (the covariance), one group per cluster of covariance_cluster_s
+  // (DynamicMagnetometerCost::GroupRows gives each cluster's rows), else one per interval.
   void Build(const Scope& sc, ceres::Problem* p,
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* joins = nullptr,
              std::vector<std::pair<size_t, ceres::ResidualBlockId>>* mags = nullptr) {
@@ -317,10 +317,9 @@ class Stage {
             if (k == samples.size() || ClusterOf(v, samples[k].t_s) != ClusterOf(v, samples[k - 1].t_s))
               groups.push_back(k);
         }
-        const Rows rows = mags || 3 * samples.size() > 2 * DynamicMagnetometerCost::kCompressedRows ? Rows::kCompressed
-                                                                                                     : Rows::kSamples;
         const ceres::ResidualBlockId id = p->AddResidualBlock(
-            new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor, rows, std::move(groups)), loss,
+            new DynamicMagnetometerCost(cache(i), std::move(samples), c, cal_.motor, Rows::kCompressed, std::move(groups)),
+            loss,
                                 nd.q.data(), nd.rate.data(), aero_.data(), cal_.bias.data(), cal_.induced.data(),
                                 wobble_.data());
         if (mags) mags->emplace_back(i, id);

@@ -372,8 +372,9 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
     for (size_t end : groups) {
       if (end <= begin || end > m) throw InputError("dynamic magnetometer cost: groups must end in ascending sample order");
       const int sample_rows = 3 * static_cast<int>(end - begin);
-      groups_.push_back({begin, end, rows_so_far, compressed_ && sample_rows > kCompressedRows});
-      rows_so_far += groups_.back().compressed ? kCompressedRows : sample_rows;
+      const bool compress = compressed_ && sample_rows > kCompressedRows;
+      groups_.push_back({begin, end, rows_so_far, compress ? kCompressedRows : sample_rows, compress});
+      rows_so_far += groups_.back().rows;
       begin = end;
     }
     if (begin != m) throw InputError("dynamic magnetometer cost: the last group must end at the last sample");
@@ -386,7 +387,7 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   /// The rows of each group (one group without `groups`), in order.
   std::vector<int> GroupRows() const {
     std::vector<int> out;
-    for (const Group& g : groups_) out.push_back(g.compressed ? kCompressedRows : 3 * static_cast<int>(g.end - g.begin));
+    for (const Group& g : groups_) out.push_back(g.rows);
     return out;
   }
 
@@ -436,10 +437,10 @@ class DynamicMagnetometerCost final : public ceres::CostFunction {
   }
 
  private:
-  // Samples [begin, end) from the block's row row0, compressed or the samples' rows.
+  // Samples [begin, end) as the block's rows [row0, row0 + rows): compressed or their own.
   struct Group {
     size_t begin = 0, end = 0;
-    int row0 = 0;
+    int row0 = 0, rows = 0;
     bool compressed = false;
   };
 
